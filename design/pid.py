@@ -1,0 +1,152 @@
+"""The thesis's planar PID law (Table 5.6) for ``planar3dof``, ``planar6dof`` and ``rig2d``.
+
+Errors are measured minus reference, ``e = q - q_ref``; derivatives act on the measured rates
+(the reference is constant), so there is no derivative kick and no filter to tune.
+
+.. math::
+    F_1 + F_2 &= T^* - (k_{p,y} e_y + k_{i,y} \\textstyle\\int e_y + k_{d,y} \\dot e_y) \\\\
+    F_2 L_2 - F_1 L_1 &= -(k_{p,\\theta} e_\\theta + k_{i,\\theta} \\textstyle\\int e_\\theta
+        + k_{d,\\theta} \\dot e_\\theta) + (k_{p,x} e_x + k_{i,x} \\textstyle\\int e_x
+        + k_{d,x} \\dot e_x)
+
+where :math:`T^*` is the trim thrust (``m g`` at hover). Positive x-gains are restoring with the
+sign convention of Eq. (3.7): a positive torque raises ``theta``, which tilts the thrust to -x.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Mapping
+
+import casadi as ca
+import numpy as np
+
+from recoilctl.ocp.model import PlantModel
+from recoilctl.ocp.signals import Signal
+from recoilctl.ocp.trim import OperatingPoint
+
+AXES = ("theta", "x", "y")
+GAIN_UNITS = {
+    "kp_theta": "N*m/rad", "ki_theta": "N*m/(rad*s)", "kd_theta": "N*m*s/rad",
+    "kp_x": "N*m/m", "ki_x": "N*m/(m*s)", "kd_x": "N*m*s/m",
+    "kp_y": "N/m", "ki_y": "N/(m*s)", "kd_y": "N*s/m",
+}
+GAIN_NAMES = tuple(GAIN_UNITS)
+_RATES = {"theta": "theta_dot", "x": "x_dot", "y": "y_dot"}
+
+
+class ControllerError(ValueError):
+    """A controller cannot be built for this plant with these settings."""
+
+
+@dataclass(frozen=True)
+class PlanarPID:
+    """Continuous PID law of thesis Table 5.6 around an operating point.
+
+    Parameters
+    ----------
+    gains : Mapping[str, float]
+        The nine gains ``kp_theta, ki_theta, kd_theta, kp_x, ki_x, kd_x, kp_y, ki_y, kd_y``
+        (units in :data:`GAIN_UNITS`); omitted gains are 0.
+    rate_hz : float
+        Sample rate [Hz] at which a digital implementation computes commands.
+    states : tuple of Signal
+        Measured plant states the law reads.
+    internal_states : tuple of Signal
+        Integrator states ``int_<axis>``, one per axis with a non-zero integral gain.
+    law : casadi.Function
+        ``law(x, z) -> (u, z_dot)``: commands and integrator derivatives from the measured
+        state ``x`` and the integrator state ``z``.
+    """
+
+    gains: Mapping[str, float]
+    rate_hz: float
+    states: tuple[Signal, ...]
+    controls: tuple[Signal, ...]
+    internal_states: tuple[Signal, ...]
+    law: ca.Function
+    setpoint: Mapping[str, float] = field(default_factory=dict)
+    kind: str = "pid"
+
+    def gain_table(self) -> list[dict[str, object]]:
+        """Each gain with its value, unit and what it multiplies."""
+        return [{"name": k, "value": float(v), "unit": GAIN_UNITS[k],
+                 "multiplies": f"{'integral of ' if k[1] == 'i' else ''}"
+                               f"{'rate of ' if k[1] == 'd' else ''}error in {k.split('_', 1)[1]}"}
+                for k, v in self.gains.items()]
+
+
+def _levers(model: PlantModel) -> tuple[float, float]:
+    params = model.params
+    if hasattr(params, "L1") and hasattr(params, "L2"):
+        return float(params.L1), float(params.L2)
+    if hasattr(params, "L"):
+        return float(params.L), float(params.L)
+    raise ControllerError(f"the planar PID needs a two-rotor planar model, not {model.name}")
+
+
+def planar_pid(model: PlantModel, op: OperatingPoint, *, gains: Mapping[str, float],
+               rate_hz: float, setpoint: Mapping[str, float] | None = None) -> PlanarPID:
+    """Build the planar PID law for ``model`` around ``op``.
+
+    Parameters
+    ----------
+    model : PlantModel
+        A two-rotor planar plant (controls ``F1``, ``F2``).
+    op : OperatingPoint
+        Trim point; its total thrust is :math:`T^*`.
+    gains : Mapping[str, float]
+        Gains by name; unknown names are rejected.
+    rate_hz : float
+        Controller sample rate [Hz], > 0.
+    setpoint : Mapping[str, float], optional
+        References ``theta``, ``x``, ``y`` [rad, m]; default the trim state.
+
+    Raises
+    ------
+    ControllerError
+        For unknown gains, a non-positive rate, or gains on an axis the plant does not have.
+    """
+    unknown = set(gains) - set(GAIN_NAMES)
+    if unknown:
+        raise ControllerError(f"unknown PID gain(s) {sorted(unknown)}; expected "
+                              f"{', '.join(GAIN_NAMES)}")
+    if not (rate_hz > 0 and np.isfinite(rate_hz)):
+        raise ControllerError(f"rate_hz must be a positive number (got {rate_hz!r})")
+    if tuple(c.name for c in model.controls) != ("F1", "F2"):
+        raise ControllerError(f"the planar PID needs controls F1, F2, not {model.name}'s")
+    l1, l2 = _levers(model)
+    names = model.state_names()
+    full = {k: float(gains.get(k, 0.0)) for k in GAIN_NAMES}
+    ref = {a: float(op.x[names.index(a)]) if a in names else 0.0 for a in AXES}
+    ref.update(setpoint or {})
+
+    x = ca.SX.sym("x", model.nx)
+    integrated = [a for a in AXES if full[f"ki_{a}"] != 0.0]
+    z = ca.SX.sym("z", len(integrated))
+    effort = {}
+    errors = []
+    for a in AXES:
+        if a not in names:
+            if any(full[f"k{t}_{a}"] != 0.0 for t in "pid"):
+                raise ControllerError(f"gains on {a} but {model.name} has no state {a}")
+            effort[a] = 0.0
+            continue
+        e = x[names.index(a)] - ref[a]
+        e_dot = x[names.index(_RATES[a])]
+        integral = z[integrated.index(a)] if a in integrated else 0.0
+        if a in integrated:
+            errors.append(e)
+        effort[a] = full[f"kp_{a}"] * e + full[f"ki_{a}"] * integral + full[f"kd_{a}"] * e_dot
+    thrust = float(np.sum(op.u)) - effort["y"]
+    torque = -effort["theta"] + effort["x"]
+    # Invert F1 + F2 = T, F2 L2 - F1 L1 = M exactly.
+    u = ca.vertcat((thrust * l2 - torque) / (l1 + l2), (thrust * l1 + torque) / (l1 + l2))
+    z_dot = ca.vertcat(*errors) if errors else ca.SX(0, 1)
+    law = ca.Function("planar_pid", [x, z], [u, z_dot], ["x", "z"], ["u", "z_dot"])
+    internal = tuple(Signal(f"int_{a}", "rad*s" if a == "theta" else "m*s",
+                            f"integral of the {a} error") for a in integrated)
+    return PlanarPID(gains=MappingProxyType(full), rate_hz=float(rate_hz), states=model.states,
+                     controls=model.controls, internal_states=internal, law=law,
+                     setpoint=MappingProxyType(ref))

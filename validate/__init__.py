@@ -1,0 +1,1 @@
+"""validate: nonlinear closed-loop simulation, metrics and reports (built by later issues)."""
