@@ -1,0 +1,155 @@
+"""The ``recoilctl`` command line: every verb takes a study (or the built-in default).
+
+Bad input of any kind ends with one line on stderr and exit status 2; nothing is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any, Sequence
+
+import numpy as np
+
+from recoilctl import __version__
+from recoilctl.design.pid import ControllerError, planar_pid
+from recoilctl.linearize.linear_model import LinearModel, linearize
+from recoilctl.linearize.second_order import FitError, second_order
+from recoilctl.linearize.transfer import transfer_matrix
+from recoilctl.ocp.params import ParameterError
+from recoilctl.ocp.plants import PLANTS
+from recoilctl.ocp.recoil import RecoilError
+from recoilctl.ocp.trim import TrimError, operating_point
+from recoilctl.study import Study, StudyError, load_study
+
+USER_ERRORS = (StudyError, ParameterError, TrimError, ControllerError, RecoilError, FitError)
+
+
+class UsageError(Exception):
+    """Command-line usage is wrong (reported in one line, exit 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line instead of argparse's usage block
+        raise UsageError(message)
+
+
+def linear_model_of(study: Study) -> LinearModel:
+    """Trim the study's plant and linearise it, closed loop when the study has a controller."""
+    model = PLANTS[study.plant.model].build(study.plant.params)
+    op = operating_point(model)
+    if study.controller is None:
+        return linearize(model, op)
+    spec = study.controller
+    controller = planar_pid(model, op, gains=spec.gains, rate_hz=spec.rate_hz)
+    return linearize(model, op, controller=controller)
+
+
+def _matrix(a: np.ndarray) -> list[list[float]]:
+    return [[float(v) for v in row] for row in np.atleast_2d(a)]
+
+
+def linearize_report(study: Study) -> dict[str, Any]:
+    """The ``linearize`` verb's result as JSON-ready data (keys are a public contract)."""
+    lin = linear_model_of(study)
+    tm = transfer_matrix(lin)
+    entries = []
+    for entry in tm.entries:
+        item: dict[str, Any] = {
+            "input": entry.input.name, "output": entry.output.name,
+            "full": {"num": list(entry.full.num), "den": list(entry.full.den)},
+            "minimal": {"num": list(entry.minimal.num), "den": list(entry.minimal.den)},
+        }
+        item.update(second_order(entry).as_dict())
+        entries.append(item)
+    poles = lin.poles()
+    return {
+        "plant": lin.plant,
+        "closed_loop": lin.closed_loop,
+        "controller": lin.controller,
+        "operating_point": lin.operating_point.as_dict(),
+        "states": [s.name for s in lin.states],
+        "inputs": [s.name for s in lin.inputs],
+        "disturbances": [s.name for s in lin.disturbances],
+        "outputs": [s.name for s in lin.outputs],
+        "units": {s.name: s.unit for s in lin.states + lin.inputs + lin.outputs},
+        "A": _matrix(lin.A), "B": _matrix(lin.B), "E": _matrix(lin.E),
+        "C": _matrix(lin.C), "D": _matrix(lin.D),
+        "poles": [[float(p.real), float(p.imag)] for p in poles],
+        "transfer_functions": entries,
+    }
+
+
+def _poly(coeffs: list[float]) -> str:
+    return "[" + ", ".join(f"{c:.6g}" for c in coeffs) + "]"
+
+
+def _print_linearize(report: dict[str, Any], source: str) -> None:
+    op = report["operating_point"]
+    loop = "closed loop (" + report["controller"]["kind"] + ")" if report["closed_loop"] \
+        else "open loop"
+    print(f"{report['plant']}: {loop}, study: {source}")
+    print("trim: " + ", ".join(f"{k} = {v:.6g}" for k, v in op["u"].items())
+          + f" (residual {op['residual']:.2g})")
+    print("states: " + ", ".join(report["states"]))
+    print("poles [1/s]: " + ", ".join(f"{re:.4g}{im:+.4g}j" if im else f"{re:.4g}"
+                                      for re, im in report["poles"]))
+    for tf in report["transfer_functions"]:
+        if tf["full"]["num"] == [0.0]:
+            continue
+        print(f"\n{tf['input']} -> {tf['output']}")
+        print(f"  full    num {_poly(tf['full']['num'])}")
+        print(f"          den {_poly(tf['full']['den'])}")
+        print(f"  minimal num {_poly(tf['minimal']['num'])}")
+        print(f"          den {_poly(tf['minimal']['den'])}")
+        fit = tf.get("second_order")
+        if fit:
+            print(f"  second order: gain {fit['gain']:.4g}, wn {fit['wn']:.4g} rad/s, "
+                  f"zeta {fit['zeta']:.4g}, wd {fit['wd']:.4g} rad/s, "
+                  f"fit error {fit['fit_error']:.2%}")
+        elif tf.get("second_order_note"):
+            print(f"  second order: {tf['second_order_note']}")
+
+
+def _cmd_linearize(args: argparse.Namespace) -> int:
+    study = load_study(args.study, tuple(args.set))
+    report = linearize_report(study)
+    if args.json:
+        json.dump(report, sys.stdout, allow_nan=False)
+        sys.stdout.write("\n")
+    else:
+        _print_linearize(report, study.source)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every verb."""
+    parser = _Parser(prog="recoilctl", description="Control design for multirotors carrying a "
+                     "projectile-launching device.")
+    parser.add_argument("--version", action="version", version=f"recoilctl {__version__}")
+    verbs = parser.add_subparsers(dest="verb", required=True, parser_class=_Parser)
+    lin = verbs.add_parser("linearize", help="trim, linearise, transfer functions and "
+                           "second-order fits")
+    lin.add_argument("study", nargs="?", help="study TOML file (default: built-in study)")
+    lin.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                     help="override a study value, e.g. plant.params.m=1.2")
+    lin.add_argument("--json", action="store_true", help="print one JSON object")
+    lin.set_defaults(run=_cmd_linearize)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit status (0 ok, 2 bad input)."""
+    try:
+        args = build_parser().parse_args(argv)
+        return args.run(args)
+    except UsageError as err:
+        print(f"recoilctl: usage error: {err}", file=sys.stderr)
+    except USER_ERRORS as err:
+        print(f"recoilctl: error: {err}", file=sys.stderr)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,365 @@
+"""Study files: one TOML file describing plant, launcher, controller and scenario.
+
+``load_study(path, overrides)`` reads and validates a study and returns an immutable
+:class:`Study`; without a path it returns the built-in default study :data:`DEFAULT_STUDY`.
+Every rejection is a :class:`StudyError` whose message starts with the dotted key path.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Mapping
+
+from recoilctl.design.pid import GAIN_NAMES
+from recoilctl.ocp.launcher import preset as launcher_preset
+from recoilctl.ocp.params import ParameterError, validate
+from recoilctl.ocp.plants import PLANTS
+from recoilctl.ocp.recoil import Pulse, RecoilError, pulse, pulse_from_table
+
+DEFAULT_STUDY = """\
+# Built-in default study: an iris-class quadcopter carrying the thesis's .32 pistol 5 cm below
+# its centre of mass, in the pitch plane, with first-order motor lag.
+[plant]
+model = "planar3dof"
+
+[plant.params]
+m = 2.18          # kg: PX4 SITL iris airframe 1.5 kg + 0.68 kg pistol (thesis Fig. 2.7)
+I = 0.0331        # kg m^2: iris Iyy 0.029125 + pistol 0.05 m below the combined COM,
+                  # airframe COM shift 0.0227 m, pistol's own 0.68*0.163^2/12
+L1 = 0.13         # m: iris rotor x-offset (rear pair)
+L2 = 0.13         # m: iris rotor x-offset (front pair)
+g = 9.81          # m/s^2: thesis value
+tau_motor = 0.02  # s: between the iris motor time constants 12.5 ms (up) and 25 ms (down)
+f_max = 14.14     # N: two iris rotors, 2 x 5.84e-6 N/(rad/s)^2 x (1100 rad/s)^2
+
+[launcher]
+preset = "thesis-32acp"  # ~1.3 N s over the thesis's 0.593 ms barrel time
+offset = 0.05            # m: barrel axis below the centre of mass (the thesis's Q)
+
+[controller]
+kind = "pid"
+rate_hz = 250.0
+# PD on theta (inner loop ~8 rad/s), PD on x (~1.5 rad/s) and on y (~3 rad/s), all zeta ~0.8
+[controller.gains]
+kp_theta = 2.1
+kd_theta = 0.42
+kp_x = 0.48
+kd_x = 0.51
+kp_y = 19.6
+kd_y = 10.5
+
+[scenario]
+t_end = 3.0
+output_dt = 0.001
+shots = [0.5]
+"""
+
+CONTROLLER_KINDS = {"pid": GAIN_NAMES}
+PULSE_SHAPES = ("parabola", "rectangle", "half-sine", "table")
+
+
+class StudyError(ValueError):
+    """A study file is malformed; the message names the key path and the reason."""
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """``[plant]``: model name and its validated parameter dataclass."""
+
+    model: str
+    params: Any
+
+
+@dataclass(frozen=True)
+class LauncherSpec:
+    """``[launcher]``: the recoil pulse and the mount geometry.
+
+    Parameters
+    ----------
+    preset : str or None
+        Launcher preset name, when one was used.
+    pulse : Pulse
+        Recoil force–time pulse [N over s].
+    offset : float
+        Planar models: perpendicular barrel offset below the centre of mass [m] (thesis Q).
+    position, direction : tuple of float or None
+        ``quad3d``: barrel position [m] and projectile direction (unit), body frame.
+    """
+
+    preset: str | None
+    pulse: Pulse
+    offset: float = 0.0
+    position: tuple[float, float, float] | None = None
+    direction: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """``[controller]``: design kind, sample rate [Hz] and gains by name."""
+
+    kind: str
+    rate_hz: float
+    gains: Mapping[str, float]
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """``[scenario]``: simulation span [s], output step [s], initial state, shot times [s]."""
+
+    t_end: float = 3.0
+    output_dt: float = 0.001
+    initial: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    shots: tuple[float, ...] = (0.5,)
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study: what to model, what kicks it, how it is controlled, what to run."""
+
+    plant: PlantSpec
+    launcher: LauncherSpec
+    controller: ControllerSpec | None
+    scenario: ScenarioSpec
+    source: str
+
+
+def _keys(table: Any, path: str, allowed: tuple[str, ...]) -> dict[str, Any]:
+    if not isinstance(table, dict):
+        raise StudyError(f"{path}: must be a table (got {type(table).__name__})")
+    for key in table:
+        if key not in allowed:
+            raise StudyError(f"{path}.{key}: unknown key (expected one of {', '.join(allowed)})"
+                             if path else f"{key}: unknown key (expected one of "
+                             f"{', '.join(allowed)})")
+    return table
+
+
+def _number(value: Any, path: str, *, positive: bool = False, minimum: float | None = None
+            ) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise StudyError(f"{path}: must be a number (got {value!r})")
+    if not math.isfinite(value):
+        raise StudyError(f"{path}: must be finite (got {value!r})")
+    if positive and value <= 0:
+        raise StudyError(f"{path}: must be > 0 (got {value!r})")
+    if minimum is not None and value < minimum:
+        raise StudyError(f"{path}: must be >= {minimum:g} (got {value!r})")
+    return float(value)
+
+
+def _vector(value: Any, path: str) -> tuple[float, float, float]:
+    if not isinstance(value, list) or len(value) != 3:
+        raise StudyError(f"{path}: must be a list of 3 numbers (got {value!r})")
+    return tuple(_number(v, f"{path}[{i}]") for i, v in enumerate(value))  # type: ignore
+
+
+def _plant(table: Any) -> PlantSpec:
+    table = _keys(table, "plant", ("model", "params"))
+    if "model" not in table:
+        raise StudyError(f"plant.model: missing (expected one of {', '.join(PLANTS)})")
+    model = table["model"]
+    if model not in PLANTS:
+        raise StudyError(f"plant.model: unknown model {model!r} (expected one of "
+                         f"{', '.join(PLANTS)})")
+    params_type = PLANTS[model].params
+    fields = {f.name: f for f in dataclasses.fields(params_type)}
+    values = _keys(table.get("params", {}), "plant.params", tuple(fields))
+    kwargs: dict[str, Any] = {}
+    for key, value in values.items():
+        path = f"plant.params.{key}"
+        vector = isinstance(fields[key].default, tuple)
+        kwargs[key] = _vector(value, path) if vector else _number(value, path)
+    params = params_type(**kwargs)
+    try:
+        validate(params)
+    except ParameterError as err:
+        raise StudyError(f"plant.params.{err}") from None
+    return PlantSpec(model=model, params=params)
+
+
+def _launcher(table: Any, base: Path, plant: PlantSpec) -> LauncherSpec:
+    table = _keys(table, "launcher", ("preset", "impulse", "duration", "shape", "table",
+                                      "table_kind", "bore_area", "offset", "position",
+                                      "direction"))
+    explicit = [k for k in ("impulse", "duration", "shape", "table") if k in table]
+    if "preset" in table and explicit:
+        raise StudyError(f"launcher.{explicit[0]}: give either preset or an explicit pulse, "
+                         "not both")
+    try:
+        if "preset" in table:
+            if not isinstance(table["preset"], str):
+                raise StudyError(f"launcher.preset: must be a string (got {table['preset']!r})")
+            shape_pulse = launcher_preset(table["preset"]).pulse()
+        else:
+            shape_pulse = _explicit_pulse(table, base)
+    except RecoilError as err:
+        key = "preset" if "preset" in table else ("table" if "table" in table else "shape")
+        raise StudyError(f"launcher.{key}: {err}") from None
+    planar = PLANTS[plant.model].planar
+    if planar and ("position" in table or "direction" in table):
+        raise StudyError(f"launcher.{'position' if 'position' in table else 'direction'}: "
+                         f"applies to quad3d; {plant.model} takes launcher.offset")
+    if not planar and "offset" in table:
+        raise StudyError(f"launcher.offset: applies to planar models; {plant.model} takes "
+                         "launcher.position and launcher.direction")
+    offset = _number(table.get("offset", 0.0), "launcher.offset")
+    position = _vector(table["position"], "launcher.position") if "position" in table else None
+    direction = None
+    if "direction" in table:
+        direction = _vector(table["direction"], "launcher.direction")
+        if math.hypot(*direction) == 0.0:
+            raise StudyError("launcher.direction: must be a non-zero vector")
+    return LauncherSpec(preset=table.get("preset"), pulse=shape_pulse, offset=offset,
+                        position=position, direction=direction)
+
+
+def _explicit_pulse(table: dict[str, Any], base: Path) -> Pulse:
+    shape = table.get("shape", "parabola")
+    if shape not in PULSE_SHAPES:
+        raise StudyError(f"launcher.shape: unknown shape {shape!r} (expected one of "
+                         f"{', '.join(PULSE_SHAPES)})")
+    if shape == "table":
+        if "table" not in table or not isinstance(table["table"], str):
+            raise StudyError("launcher.table: a CSV file name is required with shape = "
+                             "\"table\"")
+        kind = table.get("table_kind", "force")
+        if kind not in ("force", "pressure"):
+            raise StudyError(f"launcher.table_kind: must be \"force\" or \"pressure\" "
+                             f"(got {kind!r})")
+        bore = table.get("bore_area")
+        bore = None if bore is None else _number(bore, "launcher.bore_area", positive=True)
+        impulse = table.get("impulse")
+        impulse = None if impulse is None else _number(impulse, "launcher.impulse",
+                                                       positive=True)
+        return pulse_from_table(base / table["table"], kind=kind, bore_area=bore,
+                                impulse=impulse)
+    for key in ("impulse", "duration"):
+        if key not in table:
+            raise StudyError(f"launcher.{key}: missing (give a preset, or impulse and "
+                             "duration)")
+    return pulse(shape, impulse=_number(table["impulse"], "launcher.impulse", positive=True),
+                 duration=_number(table["duration"], "launcher.duration", positive=True))
+
+
+def _controller(table: Any) -> ControllerSpec:
+    table = _keys(table, "controller", ("kind", "rate_hz", "gains"))
+    kind = table.get("kind")
+    if kind not in CONTROLLER_KINDS:
+        raise StudyError(f"controller.kind: unknown kind {kind!r} (expected one of "
+                         f"{', '.join(CONTROLLER_KINDS)})")
+    if "rate_hz" not in table:
+        raise StudyError("controller.rate_hz: missing (the controller's sample rate [Hz])")
+    rate = _number(table["rate_hz"], "controller.rate_hz", positive=True)
+    gains = _keys(table.get("gains", {}), "controller.gains", CONTROLLER_KINDS[kind])
+    values = {k: _number(v, f"controller.gains.{k}") for k, v in gains.items()}
+    return ControllerSpec(kind=kind, rate_hz=rate, gains=MappingProxyType(values))
+
+
+def _scenario(table: Any, plant: PlantSpec) -> ScenarioSpec:
+    table = _keys(table, "scenario", ("t_end", "output_dt", "initial", "shots"))
+    default = ScenarioSpec()
+    t_end = _number(table.get("t_end", default.t_end), "scenario.t_end", positive=True)
+    dt = _number(table.get("output_dt", default.output_dt), "scenario.output_dt",
+                 positive=True)
+    if dt > t_end:
+        raise StudyError(f"scenario.output_dt: must not exceed t_end = {t_end:g} s "
+                         f"(got {dt:g})")
+    state_names = PLANTS[plant.model].build(plant.params).state_names()
+    initial = _keys(table.get("initial", {}), "scenario.initial", state_names)
+    initial = {k: _number(v, f"scenario.initial.{k}") for k, v in initial.items()}
+    shots = table.get("shots", list(default.shots))
+    if not isinstance(shots, list):
+        raise StudyError(f"scenario.shots: must be a list of times in seconds (got {shots!r})")
+    times = tuple(_number(s, f"scenario.shots[{i}]", minimum=0.0) for i, s in enumerate(shots))
+    for i, t in enumerate(times):
+        if t > t_end:
+            raise StudyError(f"scenario.shots[{i}]: {t:g} s is after t_end = {t_end:g} s")
+        if i and t < times[i - 1]:
+            raise StudyError(f"scenario.shots[{i}]: shot times must be in increasing order")
+    return ScenarioSpec(t_end=t_end, output_dt=dt, initial=MappingProxyType(initial),
+                        shots=times)
+
+
+def parse_study(data: dict[str, Any], *, base: Path = Path("."), source: str = "<data>"
+                ) -> Study:
+    """Validate a study given as parsed TOML data.
+
+    Parameters
+    ----------
+    data : dict
+        Parsed TOML.
+    base : pathlib.Path
+        Folder that relative file names (``launcher.table``) are resolved against.
+    source : str
+        Where the data came from, kept in the :class:`Study`.
+
+    Raises
+    ------
+    StudyError
+        Naming the dotted key path and the reason.
+    """
+    _keys(data, "", ("plant", "launcher", "controller", "scenario"))
+    for section in ("plant", "launcher"):
+        if section not in data:
+            raise StudyError(f"{section}: missing section [{section}]")
+    plant = _plant(data["plant"])
+    launcher = _launcher(data["launcher"], base, plant)
+    controller = _controller(data["controller"]) if "controller" in data else None
+    scenario = _scenario(data.get("scenario", {}), plant)
+    return Study(plant=plant, launcher=launcher, controller=controller, scenario=scenario,
+                 source=source)
+
+
+def apply_override(data: dict[str, Any], assignment: str) -> None:
+    """Apply one ``--set dotted.key=value`` to parsed TOML data (value parsed as TOML).
+
+    Values that are not valid TOML are taken as strings, so ``--set plant.model=quad3d``
+    works without quotes.
+    """
+    key, sep, text = assignment.partition("=")
+    if not sep or not key.strip():
+        raise StudyError(f"--set {assignment}: expected dotted.key=value")
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text
+    parts = key.strip().split(".")
+    node = data
+    for i, part in enumerate(parts[:-1]):
+        child = node.setdefault(part, {})
+        if not isinstance(child, dict):
+            raise StudyError(f"--set {assignment}: {'.'.join(parts[:i + 1])} is not a table")
+        node = child
+    node[parts[-1]] = value
+
+
+def load_study(path: str | Path | None = None, overrides: tuple[str, ...] = ()) -> Study:
+    """Read, override and validate a study; ``None`` means the built-in default study.
+
+    Raises
+    ------
+    StudyError
+        For an unreadable file, invalid TOML, or any invalid key or value.
+    """
+    if path is None:
+        text, base, source = DEFAULT_STUDY, Path("."), "built-in default study"
+    else:
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as err:
+            raise StudyError(f"{path}: cannot read study file ({err.strerror or err})") \
+                from None
+        base, source = path.parent, str(path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise StudyError(f"{source}: invalid TOML ({err})") from None
+    for assignment in overrides:
+        apply_override(data, assignment)
+    return parse_study(data, base=base, source=source)
