@@ -1,8 +1,11 @@
 """design: controllers and their gain tables.
 
-Every design takes a plant and an operating point and returns a controller value.
+Every design takes a plant and an operating point and returns a :class:`Controller`.
 """
 
-from recoilctl.design.pid import GAIN_NAMES, ControllerError, PlanarPID, planar_pid
+from recoilctl.design.controller import Controller, ControllerError
+from recoilctl.design.gains import Gain, GainTable
+from recoilctl.design.pid import GAIN_NAMES, PIDSettings, PlanarPID, planar_pid
 
-__all__ = ["GAIN_NAMES", "ControllerError", "PlanarPID", "planar_pid"]
+__all__ = ["GAIN_NAMES", "Controller", "ControllerError", "Gain", "GainTable", "PIDSettings",
+           "PlanarPID", "planar_pid"]

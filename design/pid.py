@@ -15,13 +15,15 @@ sign convention of Eq. (3.7): a positive torque raises ``theta``, which tilts th
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Mapping
 
 import casadi as ca
 import numpy as np
 
+from recoilctl.design.controller import Controller, ControllerError
+from recoilctl.design.gains import Gain, GainTable
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.signals import Signal
 from recoilctl.ocp.trim import OperatingPoint
@@ -36,45 +38,66 @@ GAIN_NAMES = tuple(GAIN_UNITS)
 _RATES = {"theta": "theta_dot", "x": "x_dot", "y": "y_dot"}
 
 
-class ControllerError(ValueError):
-    """A controller cannot be built for this plant with these settings."""
-
-
 @dataclass(frozen=True)
-class PlanarPID:
-    """Continuous PID law of thesis Table 5.6 around an operating point.
+class PIDSettings:
+    """Implementation options of the sampled PID.
 
     Parameters
     ----------
-    gains : Mapping[str, float]
-        The nine gains ``kp_theta, ki_theta, kd_theta, kp_x, ki_x, kd_x, kp_y, ki_y, kd_y``
-        (units in :data:`GAIN_UNITS`); omitted gains are 0.
-    rate_hz : float
-        Sample rate [Hz] at which a digital implementation computes commands.
-    states : tuple of Signal
-        Measured plant states the law reads.
-    internal_states : tuple of Signal
-        Integrator states ``int_<axis>``, one per axis with a non-zero integral gain.
-    law : casadi.Function
-        ``law(x, z) -> (u, z_dot)``: commands and integrator derivatives from the measured
-        state ``x`` and the integrator state ``z``.
+    saturate : bool
+        Clip commands to the plant's actuator bounds.
+    anti_windup : bool
+        Conditional integration: hold the integrators while a command is clipped.
     """
 
-    gains: Mapping[str, float]
-    rate_hz: float
-    states: tuple[Signal, ...]
-    controls: tuple[Signal, ...]
-    internal_states: tuple[Signal, ...]
-    law: ca.Function
-    setpoint: Mapping[str, float] = field(default_factory=dict)
-    kind: str = "pid"
+    saturate: bool = False
+    anti_windup: bool = False
 
-    def gain_table(self) -> list[dict[str, object]]:
-        """Each gain with its value, unit and what it multiplies."""
-        return [{"name": k, "value": float(v), "unit": GAIN_UNITS[k],
-                 "multiplies": f"{'integral of ' if k[1] == 'i' else ''}"
-                               f"{'rate of ' if k[1] == 'd' else ''}error in {k.split('_', 1)[1]}"}
-                for k, v in self.gains.items()]
+
+class PlanarPID(Controller):
+    """PID law of thesis Table 5.6 around an operating point, sampled at ``rate_hz``.
+
+    The continuous law ``law(x, z) -> (u, z_dot)`` (a CasADi Function, also used by
+    :func:`recoilctl.linearize.linearize`) is evaluated at each sample; the integrators
+    accumulate :math:`z_{k+1} = z_k + e_k / f_s`.
+
+    Internal states are ``int_<axis>``, one per axis with a non-zero integral gain.
+    """
+
+    def __init__(self, *, gains: Mapping[str, float], rate_hz: float, states: tuple[Signal, ...],
+                 controls: tuple[Signal, ...], internal_states: tuple[Signal, ...],
+                 law: ca.Function, setpoint: Mapping[str, float], operating_point: OperatingPoint,
+                 u_min: np.ndarray, u_max: np.ndarray, settings: PIDSettings):
+        super().__init__(kind="pid", rate_hz=rate_hz, states=states, controls=controls,
+                         internal_states=internal_states)
+        self.gains = MappingProxyType(dict(gains))
+        self.law = law
+        self.setpoint = MappingProxyType(dict(setpoint))
+        self.operating_point = operating_point
+        self.settings = settings
+        self._u_min = u_min
+        self._u_max = u_max
+
+    def step(self, t: float, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Command and next integrator state for the sample at ``t`` [s]."""
+        u_raw, z_dot = (np.asarray(v, dtype=float).ravel() for v in self.law(x, z))
+        u = np.clip(u_raw, self._u_min, self._u_max) if self.settings.saturate else u_raw
+        clipped = self.settings.anti_windup and not np.allclose(u, u_raw)
+        return u, z if clipped else z + z_dot / self.rate_hz
+
+    def gain_table(self) -> GainTable:
+        """The nine gains with their units and what each multiplies."""
+        rows = []
+        for name, value in self.gains.items():
+            term, axis = name.split("_", 1)
+            what = {"kp": "error in", "ki": "integral of the error in",
+                    "kd": "rate of the error in"}[term]
+            rows.append(Gain(name, float(value), GAIN_UNITS[name], f"{what} {axis}"))
+        return GainTable(design="pid", rate_hz=self.rate_hz, gains=tuple(rows),
+                         operating_point=self.operating_point.as_dict(),
+                         extra={"setpoint": dict(self.setpoint),
+                                "saturate": self.settings.saturate,
+                                "anti_windup": self.settings.anti_windup})
 
 
 def _levers(model: PlantModel) -> tuple[float, float]:
@@ -87,7 +110,8 @@ def _levers(model: PlantModel) -> tuple[float, float]:
 
 
 def planar_pid(model: PlantModel, op: OperatingPoint, *, gains: Mapping[str, float],
-               rate_hz: float, setpoint: Mapping[str, float] | None = None) -> PlanarPID:
+               rate_hz: float, setpoint: Mapping[str, float] | None = None,
+               settings: PIDSettings = PIDSettings()) -> PlanarPID:
     """Build the planar PID law for ``model`` around ``op``.
 
     Parameters
@@ -102,6 +126,8 @@ def planar_pid(model: PlantModel, op: OperatingPoint, *, gains: Mapping[str, flo
         Controller sample rate [Hz], > 0.
     setpoint : Mapping[str, float], optional
         References ``theta``, ``x``, ``y`` [rad, m]; default the trim state.
+    settings : PIDSettings
+        Saturation and anti-windup.
 
     Raises
     ------
@@ -112,8 +138,6 @@ def planar_pid(model: PlantModel, op: OperatingPoint, *, gains: Mapping[str, flo
     if unknown:
         raise ControllerError(f"unknown PID gain(s) {sorted(unknown)}; expected "
                               f"{', '.join(GAIN_NAMES)}")
-    if not (rate_hz > 0 and np.isfinite(rate_hz)):
-        raise ControllerError(f"rate_hz must be a positive number (got {rate_hz!r})")
     if tuple(c.name for c in model.controls) != ("F1", "F2"):
         raise ControllerError(f"the planar PID needs controls F1, F2, not {model.name}'s")
     l1, l2 = _levers(model)
@@ -147,6 +171,6 @@ def planar_pid(model: PlantModel, op: OperatingPoint, *, gains: Mapping[str, flo
     law = ca.Function("planar_pid", [x, z], [u, z_dot], ["x", "z"], ["u", "z_dot"])
     internal = tuple(Signal(f"int_{a}", "rad*s" if a == "theta" else "m*s",
                             f"integral of the {a} error") for a in integrated)
-    return PlanarPID(gains=MappingProxyType(full), rate_hz=float(rate_hz), states=model.states,
-                     controls=model.controls, internal_states=internal, law=law,
-                     setpoint=MappingProxyType(ref))
+    return PlanarPID(gains=full, rate_hz=rate_hz, states=model.states, controls=model.controls,
+                     internal_states=internal, law=law, setpoint=ref, operating_point=op,
+                     u_min=model.u_min, u_max=model.u_max, settings=settings)

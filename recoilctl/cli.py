@@ -13,7 +13,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from recoilctl import __version__
-from recoilctl.design.pid import ControllerError, planar_pid
+from recoilctl.design.controller import ControllerError
+from recoilctl.design.pid import planar_pid
 from recoilctl.linearize.linear_model import LinearModel, linearize
 from recoilctl.linearize.second_order import FitError, second_order
 from recoilctl.linearize.transfer import transfer_matrix

@@ -1,0 +1,100 @@
+"""The one controller interface every design answers.
+
+A controller is sampled: at :math:`t_k = k / f_s` it is called with the measured state and
+returns the command, which the plant holds until :math:`t_{k+1}`. Internal states (integrators,
+previous commands) are explicit (:attr:`Controller.internal`) and :meth:`Controller.reset`
+returns them to their initial values.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from recoilctl.design.gains import GainTable
+from recoilctl.ocp.signals import Signal
+
+
+class ControllerError(ValueError):
+    """A controller cannot be built for this plant with these settings."""
+
+
+class Controller(ABC):
+    """Base of every design: sample rate, signals, explicit resettable internal state.
+
+    Parameters
+    ----------
+    kind : str
+        Design name (``"pid"``, ``"pd"``, ``"lqr"``, ...).
+    rate_hz : float
+        Sample rate [Hz], > 0.
+    states : tuple of Signal
+        Plant states the controller measures, in the order of ``x`` in :meth:`__call__`.
+    controls : tuple of Signal
+        Commands it returns.
+    internal_states : tuple of Signal
+        Its own states.
+    """
+
+    def __init__(self, *, kind: str, rate_hz: float, states: tuple[Signal, ...],
+                 controls: tuple[Signal, ...], internal_states: tuple[Signal, ...] = ()):
+        if not (isinstance(rate_hz, (int, float)) and np.isfinite(rate_hz) and rate_hz > 0):
+            raise ControllerError(f"rate_hz must be a positive number (got {rate_hz!r})")
+        self._kind = kind
+        self._rate_hz = float(rate_hz)
+        self._states = states
+        self._controls = controls
+        self._internal_states = internal_states
+        self._z = self.initial_internal()
+
+    @property
+    def kind(self) -> str:
+        """Design name."""
+        return self._kind
+
+    @property
+    def rate_hz(self) -> float:
+        """Sample rate [Hz]."""
+        return self._rate_hz
+
+    @property
+    def states(self) -> tuple[Signal, ...]:
+        """Measured plant states, in call order."""
+        return self._states
+
+    @property
+    def controls(self) -> tuple[Signal, ...]:
+        """Returned commands."""
+        return self._controls
+
+    @property
+    def internal_states(self) -> tuple[Signal, ...]:
+        """Names and units of the internal state."""
+        return self._internal_states
+
+    @property
+    def internal(self) -> np.ndarray:
+        """Current internal state (a copy)."""
+        return self._z.copy()
+
+    def initial_internal(self) -> np.ndarray:
+        """Internal state after :meth:`reset`."""
+        return np.zeros(len(self._internal_states))
+
+    def reset(self) -> None:
+        """Return the internal state to :meth:`initial_internal`."""
+        self._z = self.initial_internal()
+
+    def __call__(self, t: float, x: np.ndarray) -> np.ndarray:
+        """Command for the sample at time ``t`` [s] from the measured state ``x``."""
+        u, self._z = self.step(t, np.asarray(x, dtype=float), self._z)
+        return u
+
+    @abstractmethod
+    def step(self, t: float, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pure sample update: command and next internal state from ``(t, x, z)``."""
+
+    @abstractmethod
+    def gain_table(self) -> GainTable:
+        """Gains as plain named data with units."""
