@@ -4,5 +4,13 @@
 """
 
 from recoilctl.linearize.linear_model import LinearModel, linearize
+from recoilctl.linearize.second_order import (FitError, SecondOrderFit, SecondOrderResult,
+                                              dominant_pair, fit_least_squares,
+                                              fit_log_decrement, second_order)
+from recoilctl.linearize.transfer import (Polynomials, TransferEntry, TransferMatrix, impulse,
+                                          step, transfer_matrix)
 
-__all__ = ["LinearModel", "linearize"]
+__all__ = ["FitError", "LinearModel", "Polynomials", "SecondOrderFit", "SecondOrderResult",
+           "TransferEntry", "TransferMatrix", "dominant_pair", "fit_least_squares",
+           "fit_log_decrement", "impulse", "linearize", "second_order", "step",
+           "transfer_matrix"]

@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from types import MappingProxyType
+from typing import Any
 
 from recoilctl.ocp.params import param
 from recoilctl.ocp.recoil import ANALYTIC_SHAPES, Pulse, RecoilError, check_number, pulse
@@ -20,7 +21,7 @@ G_IMPERIAL = 32.174
 """Standard gravity [ft/s^2] as usually printed with Eq. (2.65) (9.80665/0.3048, rounded)."""
 
 
-def _required(unit: str, description: str, **bounds: float | bool) -> float:
+def _required(unit: str, description: str, **bounds: Any) -> Any:
     """A :func:`param` field without a default (the launcher must state it)."""
     return dataclasses.field(metadata=param(None, unit, description, **bounds).metadata)
 
@@ -118,10 +119,10 @@ class Launcher:
     name: str = dataclasses.field(metadata={"description": "preset identifier"})
     projectile_mass: float = _required("kg", "projectile mass m_p", minimum=0.0)
     muzzle_velocity: float = _required("m/s", "muzzle velocity v_p", minimum=0.0)
-    charge_mass: float = param(0.0, "kg", "propellant charge mass m_c",
-                        minimum=0.0, strict=False)
-    gas_velocity: float = param(0.0, "m/s", "propellant gas escape velocity v_c",
-                         minimum=0.0, strict=False)
+    charge_mass: float = param(0.0, "kg", "propellant charge mass m_c", minimum=0.0,
+                               strict=False)
+    gas_velocity: float = param(0.0, "m/s", "propellant gas escape velocity v_c", minimum=0.0,
+                                strict=False)
     barrel_length: float = _required("m", "barrel length L", minimum=0.0)
     mass: float = _required("kg", "mass of the launcher itself", minimum=0.0)
     pulse_duration: float = _required("s", "duration of the recoil pulse", minimum=0.0)

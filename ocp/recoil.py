@@ -71,7 +71,7 @@ def _unit_force(shape: str, tau: Any, sin: Any) -> Any:
 
 
 def _unit_impulse(shape: str, tau: np.ndarray) -> np.ndarray:
-    """Impulse delivered by ``tau = t / T`` in [0, 1], relative to the total (the antiderivative)."""
+    """Impulse delivered by ``tau = t / T`` in [0, 1], relative to the total (antiderivative)."""
     if shape == "parabola":
         return tau**2 * (3 - 2 * tau)
     if shape == "half-sine":
@@ -265,10 +265,19 @@ def _column(cell: str, where: str) -> tuple[str, float]:
     return quantity, _UNITS[quantity][unit]
 
 
+def _numeric(cells: list[str]) -> bool:
+    try:
+        [float(c) for c in cells]
+    except ValueError:
+        return False
+    return True
+
+
 def _read_table(stream: IO[str], name: str, kind: str) -> tuple[np.ndarray, np.ndarray]:
     """Read (time [s], force or pressure [SI]) columns of a CSV with an optional header row."""
     reader = csv.reader(stream)
-    layout: tuple[int, int, float, float, int] | None = None  # columns, factors, row width
+    # (time column, value column, time factor, value factor, row width); set by the first row.
+    layout: tuple[int, int, float, float, int] | None = None
     time: list[float] = []
     value: list[float] = []
     for row in reader:
@@ -276,20 +285,18 @@ def _read_table(stream: IO[str], name: str, kind: str) -> tuple[np.ndarray, np.n
         if not any(cells) or cells[0].startswith("#"):
             continue
         where = f"{name}:{reader.line_num}"
-        if layout is None:
-            try:
-                [float(c) for c in cells]
-                layout = (0, 1, 1.0, 1.0, 2)
-            except ValueError:
-                columns = {q: (i, s) for i, (q, s) in
-                           enumerate(_column(c, where) for c in cells) if q}
-                for needed in ("time", kind):
-                    if needed not in columns:
-                        raise RecoilError(f"{where}: missing column {needed!r} in header "
-                                          f"{','.join(cells)!r}")
-                layout = (columns["time"][0], columns[kind][0], columns["time"][1],
-                          columns[kind][1], len(cells))
-                continue
+        if layout is None and _numeric(cells):
+            layout = (0, 1, 1.0, 1.0, 2)
+        elif layout is None:
+            columns = {q: (i, s) for i, (q, s) in
+                       enumerate(_column(c, where) for c in cells) if q}
+            for needed in ("time", kind):
+                if needed not in columns:
+                    raise RecoilError(f"{where}: missing column {needed!r} in header "
+                                      f"{','.join(cells)!r}")
+            layout = (columns["time"][0], columns[kind][0], columns["time"][1],
+                      columns[kind][1], len(cells))
+            continue
         i_t, i_v, s_t, s_v, width = layout
         if len(cells) != width:
             raise RecoilError(f"{where}: expected {width} columns (time, {kind}), got {len(cells)}")

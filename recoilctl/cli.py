@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from typing import Any, Sequence
 
@@ -24,7 +25,7 @@ from recoilctl.ocp.recoil import RecoilError
 from recoilctl.ocp.trim import TrimError, operating_point
 from recoilctl.study import Study, StudyError, load_study
 
-USER_ERRORS = (StudyError, ParameterError, TrimError, ControllerError, RecoilError, FitError)
+USER_ERRORS = (StudyError, ParameterError, TrimError, ControllerError, RecoilError)
 
 
 class UsageError(Exception):
@@ -62,7 +63,10 @@ def linearize_report(study: Study) -> dict[str, Any]:
             "full": {"num": list(entry.full.num), "den": list(entry.full.den)},
             "minimal": {"num": list(entry.minimal.num), "den": list(entry.minimal.den)},
         }
-        item.update(second_order(entry).as_dict())
+        try:
+            item["second_order"] = second_order(entry).as_dict()
+        except FitError as err:
+            item["second_order"], item["second_order_note"] = None, str(err)
         entries.append(item)
     poles = lin.poles()
     return {
@@ -117,8 +121,7 @@ def _cmd_linearize(args: argparse.Namespace) -> int:
     study = load_study(args.study, tuple(args.set))
     report = linearize_report(study)
     if args.json:
-        json.dump(report, sys.stdout, allow_nan=False)
-        sys.stdout.write("\n")
+        print(json.dumps(report, allow_nan=False))
     else:
         _print_linearize(report, study.source)
     return 0
@@ -149,6 +152,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"recoilctl: usage error: {err}", file=sys.stderr)
     except USER_ERRORS as err:
         print(f"recoilctl: error: {err}", file=sys.stderr)
+    except BrokenPipeError:
+        # The reader (e.g. `head`) closed stdout; the output was not wanted any more.
+        sys.stdout = open(os.devnull, "w")
+        return 0
     return 2
 
 
