@@ -78,6 +78,19 @@ class Controller(ABC):
         """Current internal state (a copy)."""
         return self._z.copy()
 
+    @property
+    def attitude_states(self) -> tuple[str, ...]:
+        """Names of the attitude states the design aims (``theta``; ``phi, theta, psi``)."""
+        return tuple(n for n in ("phi", "theta", "psi") if n in [s.name for s in self._states])
+
+    def attitude_command(self, x: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """Attitude the design asks of its inner loop at state ``(x, z)`` [rad].
+
+        By default the measured attitude's setpoint, i.e. the aim; cascaded designs override
+        it with the attitude their outer (position) loop commands.
+        """
+        return np.zeros(len(self.attitude_states))
+
     def initial_internal(self) -> np.ndarray:
         """Internal state after :meth:`reset`."""
         return np.zeros(len(self._internal_states))

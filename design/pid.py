@@ -67,7 +67,8 @@ class PlanarPID(Controller):
     def __init__(self, *, gains: Mapping[str, float], rate_hz: float, states: tuple[Signal, ...],
                  controls: tuple[Signal, ...], internal_states: tuple[Signal, ...],
                  law: ca.Function, setpoint: Mapping[str, float], operating_point: OperatingPoint,
-                 u_min: np.ndarray, u_max: np.ndarray, settings: PIDSettings):
+                 u_min: np.ndarray, u_max: np.ndarray, settings: PIDSettings,
+                 attitude: ca.Function):
         super().__init__(kind="pid", rate_hz=rate_hz, states=states, controls=controls,
                          internal_states=internal_states)
         self.gains = MappingProxyType(dict(gains))
@@ -77,6 +78,7 @@ class PlanarPID(Controller):
         self.settings = settings
         self._u_min = u_min
         self._u_max = u_max
+        self._attitude = attitude
 
     def step(self, t: float, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Command and next integrator state for the sample at ``t`` [s]."""
@@ -84,6 +86,21 @@ class PlanarPID(Controller):
         u = np.clip(u_raw, self._u_min, self._u_max) if self.settings.saturate else u_raw
         clipped = self.settings.anti_windup and not np.allclose(u, u_raw)
         return u, z if clipped else z + z_dot / self.rate_hz
+
+    @property
+    def attitude_states(self) -> tuple[str, ...]:
+        """The planar law aims ``theta``."""
+        return ("theta",)
+
+    def attitude_command(self, x: np.ndarray, z: np.ndarray) -> np.ndarray:
+        r"""Pitch the inner loop is asked for [rad]: the x terms folded into the theta error.
+
+        .. math:: \theta_{cmd} = \theta_{ref} + (k_{p,x} e_x + k_{i,x} \textstyle\int e_x
+                  + k_{d,x} \dot e_x) / k_{p,\theta}
+
+        (the aim ``theta_ref`` when there is no x loop or no proportional theta gain).
+        """
+        return np.asarray(self._attitude(x, z), dtype=float).ravel()
 
     def gain_table(self) -> GainTable:
         """The nine gains with their units and what each multiplies."""
@@ -169,8 +186,11 @@ def planar_pid(model: PlantModel, op: OperatingPoint, *, gains: Mapping[str, flo
     u = ca.vertcat((thrust * l2 - torque) / (l1 + l2), (thrust * l1 + torque) / (l1 + l2))
     z_dot = ca.vertcat(*errors) if errors else ca.SX(0, 1)
     law = ca.Function("planar_pid", [x, z], [u, z_dot], ["x", "z"], ["u", "z_dot"])
+    outer = effort["x"] / full["kp_theta"] if full["kp_theta"] else 0.0
+    attitude = ca.Function("planar_pid_attitude", [x, z], [ref["theta"] + outer])
     internal = tuple(Signal(f"int_{a}", "rad*s" if a == "theta" else "m*s",
                             f"integral of the {a} error") for a in integrated)
     return PlanarPID(gains=full, rate_hz=rate_hz, states=model.states, controls=model.controls,
                      internal_states=internal, law=law, setpoint=ref, operating_point=op,
-                     u_min=model.u_min, u_max=model.u_max, settings=settings)
+                     u_min=model.u_min, u_max=model.u_max, settings=settings,
+                     attitude=attitude)
