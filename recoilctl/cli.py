@@ -15,15 +15,13 @@ import numpy as np
 
 from recoilctl import __version__
 from recoilctl.design.controller import ControllerError
-from recoilctl.design.pid import planar_pid
 from recoilctl.linearize.linear_model import LinearModel, linearize
 from recoilctl.linearize.second_order import FitError, second_order
 from recoilctl.linearize.transfer import transfer_matrix
 from recoilctl.ocp.params import ParameterError
-from recoilctl.ocp.plants import PLANTS
 from recoilctl.ocp.recoil import RecoilError
 from recoilctl.ocp.trim import TrimError, operating_point
-from recoilctl.study import Study, StudyError, load_study
+from recoilctl.study import Study, StudyError, build_controller, build_plant, load_study
 
 USER_ERRORS = (StudyError, ParameterError, TrimError, ControllerError, RecoilError)
 
@@ -39,13 +37,9 @@ class _Parser(argparse.ArgumentParser):
 
 def linear_model_of(study: Study) -> LinearModel:
     """Trim the study's plant and linearise it, closed loop when the study has a controller."""
-    model = PLANTS[study.plant.model].build(study.plant.params)
+    model = build_plant(study)
     op = operating_point(model)
-    if study.controller is None:
-        return linearize(model, op)
-    spec = study.controller
-    controller = planar_pid(model, op, gains=spec.gains, rate_hz=spec.rate_hz)
-    return linearize(model, op, controller=controller)
+    return linearize(model, op, controller=build_controller(study, model, op))
 
 
 def _matrix(a: np.ndarray) -> list[list[float]]:

@@ -15,11 +15,18 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
-from recoilctl.design.pid import GAIN_NAMES
+import numpy as np
+
+from recoilctl.design.controller import Controller
+from recoilctl.design.pid import GAIN_NAMES, PIDSettings, planar_pid
 from recoilctl.ocp.launcher import preset as launcher_preset
+from recoilctl.ocp.model import PlantModel
+from recoilctl.ocp.mount import recoil_input
 from recoilctl.ocp.params import ParameterError, validate
 from recoilctl.ocp.plants import PLANTS
 from recoilctl.ocp.recoil import Pulse, RecoilError, pulse, pulse_from_table
+from recoilctl.ocp.trim import OperatingPoint
+from recoilctl.validate.scenario import Scenario
 
 DEFAULT_STUDY = """\
 # Built-in default study: an iris-class quadcopter carrying the thesis's .32 pistol 5 cm below
@@ -100,21 +107,58 @@ class LauncherSpec:
 
 @dataclass(frozen=True)
 class ControllerSpec:
-    """``[controller]``: design kind, sample rate [Hz] and gains by name."""
+    """``[controller]``: design kind, sample rate [Hz], gains by name, command limiting."""
 
     kind: str
     rate_hz: float
     gains: Mapping[str, float]
+    saturate: bool = False
+    anti_windup: bool = False
 
 
 @dataclass(frozen=True)
 class ScenarioSpec:
-    """``[scenario]``: simulation span [s], output step [s], initial state, shot times [s]."""
+    """``[scenario]``: what to simulate and how to judge it.
+
+    Parameters
+    ----------
+    t_end, output_dt : float
+        Simulated span and output spacing [s].
+    initial : Mapping[str, float]
+        Initial state values by name (others from trim) [state units].
+    shots : tuple of float
+        Commanded shot times [s]; a ``burst = {start, count, interval}`` expands into these.
+    burst : Mapping[str, float] or None
+        The burst as given, when one was.
+    trigger_jitter : float
+        Upper bound of the seeded uniform trigger delay [s].
+    reference : Mapping[str, float]
+        Setpoints by state name (hover at the origin when empty) [state units].
+    sensor_noise : Mapping[str, float]
+        Measurement noise standard deviation by state name [state units].
+    sensor_delay : float
+        Measurement age [s].
+    seed : int
+        Seed of every random draw.
+    recovery_tol_deg, recovery_tol_rate_deg_s : float
+        Recovery-time tolerances on attitude [deg] and attitude rate [deg/s].
+    target_distance : float
+        Distance to the target for shot patterns [m] (thesis §5.1: 1.76 m).
+    """
 
     t_end: float = 3.0
     output_dt: float = 0.001
     initial: Mapping[str, float] = dataclasses.field(default_factory=dict)
     shots: tuple[float, ...] = (0.5,)
+    burst: Mapping[str, float] | None = None
+    trigger_jitter: float = 0.0
+    reference: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    sensor_noise: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    sensor_delay: float = 0.0
+    seed: int = 0
+    recovery_tol_deg: float = 0.5
+    recovery_tol_rate_deg_s: float = 5.0
+    target_distance: float = 1.76
 
 
 @dataclass(frozen=True)
@@ -218,6 +262,27 @@ def _launcher(table: Any, base: Path, plant: PlantSpec) -> LauncherSpec:
                         position=position, direction=direction)
 
 
+def _mount_launcher(plant: PlantSpec, launcher: LauncherSpec, table: dict[str, Any]
+                    ) -> PlantSpec:
+    """Plants that carry the launcher geometry as parameters take it from ``[launcher]``."""
+    changes: dict[str, Any] = {}
+    if plant.model == "quad3d":
+        if launcher.position is not None:
+            changes["launcher_position"] = launcher.position
+        if launcher.direction is not None:
+            changes["launcher_direction"] = launcher.direction
+    elif plant.model == "rig2d" and "offset" in table:
+        changes["Q"] = launcher.offset
+    if not changes:
+        return plant
+    params = dataclasses.replace(plant.params, **changes)
+    try:
+        validate(params)
+    except ParameterError as err:
+        raise StudyError(f"launcher: {err}") from None
+    return PlantSpec(model=plant.model, params=params)
+
+
 def _explicit_pulse(table: dict[str, Any], base: Path) -> Pulse:
     shape = table.get("shape", "parabola")
     if shape not in PULSE_SHAPES:
@@ -247,7 +312,7 @@ def _explicit_pulse(table: dict[str, Any], base: Path) -> Pulse:
 
 
 def _controller(table: Any) -> ControllerSpec:
-    table = _keys(table, "controller", ("kind", "rate_hz", "gains"))
+    table = _keys(table, "controller", ("kind", "rate_hz", "gains", "saturate", "anti_windup"))
     kind = table.get("kind")
     if kind not in CONTROLLER_KINDS:
         raise StudyError(f"controller.kind: unknown kind {kind!r} (expected one of "
@@ -257,11 +322,59 @@ def _controller(table: Any) -> ControllerSpec:
     rate = _number(table["rate_hz"], "controller.rate_hz", positive=True)
     gains = _keys(table.get("gains", {}), "controller.gains", CONTROLLER_KINDS[kind])
     values = {k: _number(v, f"controller.gains.{k}") for k, v in gains.items()}
-    return ControllerSpec(kind=kind, rate_hz=rate, gains=MappingProxyType(values))
+    flags = {}
+    for key in ("saturate", "anti_windup"):
+        flags[key] = table.get(key, False)
+        if not isinstance(flags[key], bool):
+            raise StudyError(f"controller.{key}: must be true or false (got {flags[key]!r})")
+    return ControllerSpec(kind=kind, rate_hz=rate, gains=MappingProxyType(values), **flags)
+
+
+SCENARIO_KEYS = ("t_end", "output_dt", "initial", "shots", "burst", "trigger_jitter",
+                 "reference", "sensor_noise", "sensor_delay", "seed", "recovery_tol_deg",
+                 "recovery_tol_rate_deg_s", "target_distance")
+
+
+def _by_state(table: Any, path: str, state_names: tuple[str, ...], **bounds: Any
+              ) -> MappingProxyType:
+    values = _keys(table, path, state_names)
+    return MappingProxyType({k: _number(v, f"{path}.{k}", **bounds) for k, v in values.items()})
+
+
+def _shot_times(table: dict[str, Any], t_end: float) -> tuple[tuple[float, ...], Any]:
+    if "shots" in table and "burst" in table:
+        raise StudyError("scenario.burst: give either shots or burst, not both")
+    burst = None
+    if "burst" in table:
+        spec = _keys(table["burst"], "scenario.burst", ("start", "count", "interval"))
+        for key in ("start", "count", "interval"):
+            if key not in spec:
+                raise StudyError(f"scenario.burst.{key}: missing")
+        start = _number(spec["start"], "scenario.burst.start", minimum=0.0)
+        count = spec["count"]
+        if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+            raise StudyError(f"scenario.burst.count: must be a positive integer (got {count!r})")
+        interval = _number(spec["interval"], "scenario.burst.interval", positive=True)
+        burst = MappingProxyType({"start": start, "count": count, "interval": interval})
+        times = tuple(start + k * interval for k in range(count))
+        if times[-1] > t_end:
+            raise StudyError(f"scenario.burst: the last shot at {times[-1]:g} s is after "
+                             f"t_end = {t_end:g} s")
+        return times, burst
+    shots = table.get("shots", list(ScenarioSpec().shots))
+    if not isinstance(shots, list):
+        raise StudyError(f"scenario.shots: must be a list of times in seconds (got {shots!r})")
+    times = tuple(_number(s, f"scenario.shots[{i}]", minimum=0.0) for i, s in enumerate(shots))
+    for i, t in enumerate(times):
+        if t > t_end:
+            raise StudyError(f"scenario.shots[{i}]: {t:g} s is after t_end = {t_end:g} s")
+        if i and t <= times[i - 1]:
+            raise StudyError(f"scenario.shots[{i}]: shot times must be in increasing order")
+    return times, burst
 
 
 def _scenario(table: Any, plant: PlantSpec) -> ScenarioSpec:
-    table = _keys(table, "scenario", ("t_end", "output_dt", "initial", "shots"))
+    table = _keys(table, "scenario", SCENARIO_KEYS)
     default = ScenarioSpec()
     t_end = _number(table.get("t_end", default.t_end), "scenario.t_end", positive=True)
     dt = _number(table.get("output_dt", default.output_dt), "scenario.output_dt",
@@ -269,20 +382,27 @@ def _scenario(table: Any, plant: PlantSpec) -> ScenarioSpec:
     if dt > t_end:
         raise StudyError(f"scenario.output_dt: must not exceed t_end = {t_end:g} s "
                          f"(got {dt:g})")
-    state_names = PLANTS[plant.model].build(plant.params).state_names()
-    initial = _keys(table.get("initial", {}), "scenario.initial", state_names)
-    initial = {k: _number(v, f"scenario.initial.{k}") for k, v in initial.items()}
-    shots = table.get("shots", list(default.shots))
-    if not isinstance(shots, list):
-        raise StudyError(f"scenario.shots: must be a list of times in seconds (got {shots!r})")
-    times = tuple(_number(s, f"scenario.shots[{i}]", minimum=0.0) for i, s in enumerate(shots))
-    for i, t in enumerate(times):
-        if t > t_end:
-            raise StudyError(f"scenario.shots[{i}]: {t:g} s is after t_end = {t_end:g} s")
-        if i and t < times[i - 1]:
-            raise StudyError(f"scenario.shots[{i}]: shot times must be in increasing order")
-    return ScenarioSpec(t_end=t_end, output_dt=dt, initial=MappingProxyType(initial),
-                        shots=times)
+    names = PLANTS[plant.model].build(plant.params).state_names()
+    shots, burst = _shot_times(table, t_end)
+    seed = table.get("seed", default.seed)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise StudyError(f"scenario.seed: must be a non-negative integer (got {seed!r})")
+
+    def scalar(key: str, **bounds: Any) -> float:
+        return _number(table.get(key, getattr(default, key)), f"scenario.{key}", **bounds)
+
+    return ScenarioSpec(
+        t_end=t_end, output_dt=dt, shots=shots, burst=burst, seed=seed,
+        initial=_by_state(table.get("initial", {}), "scenario.initial", names),
+        reference=_by_state(table.get("reference", {}), "scenario.reference",
+                            tuple(n for n in ("x", "y", "z", "theta") if n in names)),
+        sensor_noise=_by_state(table.get("sensor_noise", {}), "scenario.sensor_noise", names,
+                               minimum=0.0),
+        trigger_jitter=scalar("trigger_jitter", minimum=0.0),
+        sensor_delay=scalar("sensor_delay", minimum=0.0),
+        recovery_tol_deg=scalar("recovery_tol_deg", positive=True),
+        recovery_tol_rate_deg_s=scalar("recovery_tol_rate_deg_s", positive=True),
+        target_distance=scalar("target_distance", positive=True))
 
 
 def parse_study(data: dict[str, Any], *, base: Path = Path("."), source: str = "<data>"
@@ -309,6 +429,7 @@ def parse_study(data: dict[str, Any], *, base: Path = Path("."), source: str = "
             raise StudyError(f"{section}: missing section [{section}]")
     plant = _plant(data["plant"])
     launcher = _launcher(data["launcher"], base, plant)
+    plant = _mount_launcher(plant, launcher, data["launcher"])
     controller = _controller(data["controller"]) if "controller" in data else None
     scenario = _scenario(data.get("scenario", {}), plant)
     return Study(plant=plant, launcher=launcher, controller=controller, scenario=scenario,
@@ -363,3 +484,33 @@ def load_study(path: str | Path | None = None, overrides: tuple[str, ...] = ()) 
     for assignment in overrides:
         apply_override(data, assignment)
     return parse_study(data, base=base, source=source)
+
+
+def build_plant(study: Study) -> PlantModel:
+    """The study's plant model."""
+    return PLANTS[study.plant.model].build(study.plant.params)
+
+
+def build_controller(study: Study, model: PlantModel, op: OperatingPoint) -> Controller | None:
+    """The study's controller around ``op`` (``None`` when the study has none)."""
+    spec = study.controller
+    if spec is None:
+        return None
+    return planar_pid(model, op, gains=spec.gains, rate_hz=spec.rate_hz,
+                      setpoint=study.scenario.reference,
+                      settings=PIDSettings(saturate=spec.saturate,
+                                           anti_windup=spec.anti_windup))
+
+
+def build_scenario(study: Study, model: PlantModel, op: OperatingPoint) -> Scenario:
+    """The study's simulation scenario: trim state plus ``initial``, and the launcher's kick."""
+    spec = study.scenario
+    x0 = np.array(op.x, dtype=float)
+    for name, value in spec.initial.items():
+        x0[model.state_index(name)] = value
+    return Scenario(t_end=spec.t_end, output_dt=spec.output_dt, x0=x0,
+                    pulse=study.launcher.pulse,
+                    recoil_input=recoil_input(model, offset=study.launcher.offset),
+                    shots=spec.shots, trigger_jitter=spec.trigger_jitter,
+                    sensor_noise=spec.sensor_noise, sensor_delay=spec.sensor_delay,
+                    seed=spec.seed)

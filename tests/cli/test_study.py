@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
@@ -68,3 +69,54 @@ def test_study_values_are_immutable():
         study.plant = None  # type: ignore[misc]
     with pytest.raises(TypeError):
         study.controller.gains["kp_theta"] = 1.0  # type: ignore[index]
+
+
+def _study(tmp_path, scenario: str, controller: str = ""):
+    path = tmp_path / "s.toml"
+    path.write_text('[plant]\nmodel = "planar3dof"\n[launcher]\npreset = "thesis-32acp"\n'
+                    f'offset = 0.05\n{controller}[scenario]\n{scenario}')
+    return load_study(path)
+
+
+def test_burst_expands_into_shot_times(tmp_path):
+    spec = _study(tmp_path, "t_end = 5.0\nburst = {start = 0.5, count = 10, interval = 0.4}\n"
+                  ).scenario
+    np.testing.assert_allclose(spec.shots, 0.5 + 0.4 * np.arange(10), rtol=1e-12)
+    assert spec.burst["count"] == 10
+
+
+@pytest.mark.parametrize("text, message", [
+    ("burst = {start = 0.5, count = 3, interval = 0.4}\nshots = [0.5]\n",
+     "scenario.burst: give either shots or burst"),
+    ("burst = {start = 0.5, count = 0, interval = 0.4}\n",
+     "scenario.burst.count: must be a positive integer"),
+    ("burst = {start = 0.5, count = 20, interval = 0.4}\n",
+     "scenario.burst: the last shot at 8.1 s is after t_end"),
+    ("burst = {start = 0.5, interval = 0.4}\n", "scenario.burst.count: missing"),
+    ("trigger_jitter = -0.001\n", "scenario.trigger_jitter: must be >= 0"),
+    ("sensor_noise = {theta = -1.0}\n", "scenario.sensor_noise.theta: must be >= 0"),
+    ("reference = {x_dot = 1.0}\n", "scenario.reference.x_dot: unknown key"),
+    ("seed = 1.5\n", "scenario.seed: must be a non-negative integer"),
+    ("shots = [0.5, 0.5]\n", "scenario.shots[1]: shot times must be in increasing order"),
+])
+def test_bad_scenarios_name_the_key(tmp_path, text, message):
+    with pytest.raises(StudyError, match=re.escape(message)):
+        _study(tmp_path, text)
+
+
+def test_build_scenario_applies_initial_state_and_launcher(tmp_path):
+    from recoilctl.ocp.trim import operating_point
+    from recoilctl.study import build_controller, build_plant, build_scenario
+
+    study = _study(tmp_path, "initial = {theta_dot = 1.745}\ntrigger_jitter = 0.002\n",
+                   '[controller]\nkind = "pid"\nrate_hz = 500\nsaturate = true\n'
+                   '[controller.gains]\nkp_theta = 2.0\n')
+    model = build_plant(study)
+    op = operating_point(model)
+    sc = build_scenario(study, model, op)
+    assert sc.x0[model.state_index("theta_dot")] == 1.745
+    assert sc.x0[model.state_index("F1_act")] == pytest.approx(op.u[0])
+    np.testing.assert_allclose(sc.recoil_input, [0.0, 1.0, 0.05])
+    assert sc.trigger_jitter == 0.002
+    ctrl = build_controller(study, model, op)
+    assert ctrl.rate_hz == 500 and ctrl.settings.saturate
