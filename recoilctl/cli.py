@@ -15,15 +15,19 @@ import numpy as np
 
 from recoilctl import __version__
 from recoilctl.design.controller import ControllerError
+from recoilctl.design.stability import UnstableError, require_stable
 from recoilctl.linearize.linear_model import LinearModel, linearize
 from recoilctl.linearize.second_order import FitError, second_order
 from recoilctl.linearize.transfer import transfer_matrix
 from recoilctl.ocp.params import ParameterError
 from recoilctl.ocp.recoil import RecoilError
 from recoilctl.ocp.trim import TrimError, operating_point
-from recoilctl.study import Study, StudyError, build_controller, build_plant, load_study
+from recoilctl.study import (Study, StudyError, build_controller, build_judging, build_plant,
+                             build_scenario, load_study)
+from recoilctl.validate.evaluate import evaluate
 
-USER_ERRORS = (StudyError, ParameterError, TrimError, ControllerError, RecoilError)
+USER_ERRORS = (StudyError, ParameterError, TrimError, ControllerError, RecoilError,
+               UnstableError)
 
 
 class UsageError(Exception):
@@ -88,7 +92,9 @@ def _print_linearize(report: dict[str, Any], source: str) -> None:
     op = report["operating_point"]
     loop = "closed loop (" + report["controller"]["kind"] + ")" if report["closed_loop"] \
         else "open loop"
-    print(f"{report['plant']}: {loop}, study: {source}")
+    unstable = report["closed_loop"] and any(re > 0 for re, _ in report["poles"])
+    print(f"{report['plant']}: {loop}, study: {source}"
+          + (" -- UNSTABLE closed loop" if unstable else ""))
     print("trim: " + ", ".join(f"{k} = {v:.6g}" for k, v in op["u"].items())
           + f" (residual {op['residual']:.2g})")
     print("states: " + ", ".join(report["states"]))
@@ -121,6 +127,67 @@ def _cmd_linearize(args: argparse.Namespace) -> int:
     return 0
 
 
+def simulate_report(study: Study) -> dict[str, Any]:
+    """The ``simulate`` verb's result: trajectory and metrics (keys are a public contract)."""
+    model = build_plant(study)
+    op = operating_point(model)
+    controller = build_controller(study, model, op)
+    if controller is None:
+        raise StudyError("controller: missing section [controller] (simulate needs a design)")
+    require_stable(linearize(model, op, controller=controller))
+    direction = getattr(study.plant.params, "launcher_direction", None)
+    result = evaluate(model, controller, build_scenario(study, model, op), trim_u=op.u,
+                      judging=build_judging(study), launcher_direction=direction)
+    traj = result.trajectory.as_dict()
+    return {"plant": model.name, "controller": controller.gain_table().as_dict(),
+            "t": traj["t"], "states": traj["states"], "controls": traj["controls"],
+            "disturbances": traj["disturbances"], "units": traj["units"],
+            "shots": traj["shots"], "metrics": result.metrics()}
+
+
+def _fmt(value: Any, spec: str) -> str:
+    return format("n/a", ">" + spec.split(".")[0]) if value is None else format(value, spec)
+
+
+def _print_simulate(report: dict[str, Any], source: str) -> None:
+    m = report["metrics"]
+    print(f"{report['plant']} with {report['controller']['design']} at "
+          f"{report['controller']['rate_hz']:g} Hz, study: {source}")
+    print(f"status: {m['status']}" + (f" (diverged at {m['diverged_at_s']:.3f} s)"
+                                      if m["diverged_at_s"] is not None else ""))
+    print(f"{'shot':>4} {'fired [s]':>9} {'exit err [deg]':>14} {'peak dev [deg]':>14} "
+          f"{'recovery [s]':>12} {'inner [s]':>9} {'pos exc [m]':>11}")
+    for row in m["per_shot"]:
+        print(f"{row['shot']:>4} {row['fired_s']:>9.4f} {_fmt(row['exit_error_deg'], '14.4f')} "
+              f"{_fmt(row['peak_deviation_deg'], '14.3f')} "
+              f"{_fmt(row['recovery_time_s'], '12.3f')} "
+              f"{_fmt(row['recovery_time_inner_s'], '9.3f')} "
+              f"{_fmt(row['peak_position_excursion_m'], '11.4f')}")
+    if m["burst"]:
+        b = m["burst"]
+        print(f"burst: accuracy offset {_fmt(b['accuracy_offset_deg'], '.3f')} deg, precision "
+              f"{_fmt(b['precision_max_spread_deg'], '.3f')} deg (max spread), "
+              f"{_fmt(b['precision_2sigma_deg'], '.3f')} deg (2 sigma); predicted CEP "
+              f"{_fmt(b['cep_m'], '.4f')} m at {b['target_distance_m']:g} m")
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    study = load_study(args.study, tuple(args.set))
+    report = simulate_report(study)
+    if args.json:
+        print(json.dumps(report, allow_nan=False))
+    else:
+        _print_simulate(report, study.source)
+    return 0
+
+
+def _add_study_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("study", nargs="?", help="study TOML file (default: built-in study)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a study value, e.g. plant.params.m=1.2")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every verb."""
     parser = _Parser(prog="recoilctl", description="Control design for multirotors carrying a "
@@ -129,11 +196,12 @@ def build_parser() -> argparse.ArgumentParser:
     verbs = parser.add_subparsers(dest="verb", required=True, parser_class=_Parser)
     lin = verbs.add_parser("linearize", help="trim, linearise, transfer functions and "
                            "second-order fits")
-    lin.add_argument("study", nargs="?", help="study TOML file (default: built-in study)")
-    lin.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                     help="override a study value, e.g. plant.params.m=1.2")
-    lin.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_study_arguments(lin)
     lin.set_defaults(run=_cmd_linearize)
+    sim = verbs.add_parser("simulate", help="nonlinear closed loop through the study's shots, "
+                           "with per-shot metrics")
+    _add_study_arguments(sim)
+    sim.set_defaults(run=_cmd_simulate)
     return parser
 
 

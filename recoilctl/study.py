@@ -26,6 +26,7 @@ from recoilctl.ocp.params import ParameterError, validate
 from recoilctl.ocp.plants import PLANTS
 from recoilctl.ocp.recoil import Pulse, RecoilError, pulse, pulse_from_table
 from recoilctl.ocp.trim import OperatingPoint
+from recoilctl.validate.evaluate import Judging
 from recoilctl.validate.scenario import Scenario
 
 DEFAULT_STUDY = """\
@@ -96,11 +97,14 @@ class LauncherSpec:
         Planar models: perpendicular barrel offset below the centre of mass [m] (thesis Q).
     position, direction : tuple of float or None
         ``quad3d``: barrel position [m] and projectile direction (unit), body frame.
+    dispersion_deg : float
+        The launcher's own angular precision [deg] (preset value, else the thesis's 1.5 deg).
     """
 
     preset: str | None
     pulse: Pulse
     offset: float = 0.0
+    dispersion_deg: float = 1.5
     position: tuple[float, float, float] | None = None
     direction: tuple[float, float, float] | None = None
 
@@ -229,7 +233,7 @@ def _plant(table: Any) -> PlantSpec:
 def _launcher(table: Any, base: Path, plant: PlantSpec) -> LauncherSpec:
     table = _keys(table, "launcher", ("preset", "impulse", "duration", "shape", "table",
                                       "table_kind", "bore_area", "offset", "position",
-                                      "direction"))
+                                      "direction", "dispersion_deg"))
     explicit = [k for k in ("impulse", "duration", "shape", "table") if k in table]
     if "preset" in table and explicit:
         raise StudyError(f"launcher.{explicit[0]}: give either preset or an explicit pulse, "
@@ -238,19 +242,19 @@ def _launcher(table: Any, base: Path, plant: PlantSpec) -> LauncherSpec:
         if "preset" in table:
             if not isinstance(table["preset"], str):
                 raise StudyError(f"launcher.preset: must be a string (got {table['preset']!r})")
-            shape_pulse = launcher_preset(table["preset"]).pulse()
+            chosen = launcher_preset(table["preset"])
+            shape_pulse, dispersion = chosen.pulse(), chosen.dispersion_deg
         else:
-            shape_pulse = _explicit_pulse(table, base)
+            shape_pulse, dispersion = _explicit_pulse(table, base), LauncherSpec.dispersion_deg
     except RecoilError as err:
         key = "preset" if "preset" in table else ("table" if "table" in table else "shape")
         raise StudyError(f"launcher.{key}: {err}") from None
-    planar = PLANTS[plant.model].planar
-    if planar and ("position" in table or "direction" in table):
-        raise StudyError(f"launcher.{'position' if 'position' in table else 'direction'}: "
-                         f"applies to quad3d; {plant.model} takes launcher.offset")
-    if not planar and "offset" in table:
-        raise StudyError(f"launcher.offset: applies to planar models; {plant.model} takes "
-                         "launcher.position and launcher.direction")
+    accepted = PLANTS[plant.model].launcher_keys
+    for key in ("offset", "position", "direction"):
+        if key in table and key not in accepted:
+            takes = (f"takes launcher.{' and launcher.'.join(accepted)}" if accepted else
+                     "has the launcher geometry in its plant.params")
+            raise StudyError(f"launcher.{key}: does not apply to {plant.model}, which {takes}")
     offset = _number(table.get("offset", 0.0), "launcher.offset")
     position = _vector(table["position"], "launcher.position") if "position" in table else None
     direction = None
@@ -258,8 +262,10 @@ def _launcher(table: Any, base: Path, plant: PlantSpec) -> LauncherSpec:
         direction = _vector(table["direction"], "launcher.direction")
         if math.hypot(*direction) == 0.0:
             raise StudyError("launcher.direction: must be a non-zero vector")
+    if "dispersion_deg" in table:
+        dispersion = _number(table["dispersion_deg"], "launcher.dispersion_deg", minimum=0.0)
     return LauncherSpec(preset=table.get("preset"), pulse=shape_pulse, offset=offset,
-                        position=position, direction=direction)
+                        position=position, direction=direction, dispersion_deg=dispersion)
 
 
 def _mount_launcher(plant: PlantSpec, launcher: LauncherSpec, table: dict[str, Any]
@@ -342,7 +348,7 @@ def _by_state(table: Any, path: str, state_names: tuple[str, ...], **bounds: Any
 
 
 def _shot_times(table: dict[str, Any], t_end: float) -> tuple[tuple[float, ...], Any]:
-    if "shots" in table and "burst" in table:
+    if table.get("shots") and "burst" in table:
         raise StudyError("scenario.burst: give either shots or burst, not both")
     burst = None
     if "burst" in table:
@@ -430,6 +436,10 @@ def parse_study(data: dict[str, Any], *, base: Path = Path("."), source: str = "
     plant = _plant(data["plant"])
     launcher = _launcher(data["launcher"], base, plant)
     plant = _mount_launcher(plant, launcher, data["launcher"])
+    try:
+        PLANTS[plant.model].build(plant.params)
+    except ParameterError as err:
+        raise StudyError(f"plant.params.{err}") from None
     controller = _controller(data["controller"]) if "controller" in data else None
     scenario = _scenario(data.get("scenario", {}), plant)
     return Study(plant=plant, launcher=launcher, controller=controller, scenario=scenario,
@@ -514,3 +524,11 @@ def build_scenario(study: Study, model: PlantModel, op: OperatingPoint) -> Scena
                     shots=spec.shots, trigger_jitter=spec.trigger_jitter,
                     sensor_noise=spec.sensor_noise, sensor_delay=spec.sensor_delay,
                     seed=spec.seed)
+
+
+def build_judging(study: Study) -> Judging:
+    """How the study's shots are judged: recovery tolerances, launcher dispersion, target."""
+    spec = study.scenario
+    return Judging(tol_deg=spec.recovery_tol_deg, tol_rate_deg_s=spec.recovery_tol_rate_deg_s,
+                   dispersion_deg=study.launcher.dispersion_deg,
+                   target_distance=spec.target_distance, seed=spec.seed)

@@ -33,7 +33,7 @@ EXPECTED = {
     "19_shots_not_list.toml": "scenario.shots: must be a list",
     "20_missing_launcher.toml": "launcher: missing section",
     "21_low_thrust_to_weight.toml": "thrust-to-weight ratio is 0.468",
-    "22_offset_on_wrong_plant_key.toml": "launcher.position: applies to quad3d",
+    "22_offset_on_wrong_plant_key.toml": "launcher.position: does not apply to planar3dof",
     "23_output_dt_exceeds_t_end.toml": "scenario.output_dt: must not exceed t_end",
     "24_plant_not_table.toml": "plant: must be a table",
     "25_zero_inertia.toml": "plant.params.I: must be > 0",
