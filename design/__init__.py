@@ -5,7 +5,8 @@ Every design takes a plant and an operating point and returns a :class:`Controll
 
 from recoilctl.design.controller import Controller, ControllerError
 from recoilctl.design.gains import Gain, GainTable
+from recoilctl.design.pd import QuadPD, quad_pd
 from recoilctl.design.pid import GAIN_NAMES, PIDSettings, PlanarPID, planar_pid
 
 __all__ = ["GAIN_NAMES", "Controller", "ControllerError", "Gain", "GainTable", "PIDSettings",
-           "PlanarPID", "planar_pid"]
+           "PlanarPID", "QuadPD", "planar_pid", "quad_pd"]

@@ -18,6 +18,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from recoilctl.design.controller import Controller
+from recoilctl.design.pd import GAIN_NAMES as PD_GAIN_NAMES
+from recoilctl.design.pd import quad_pd
 from recoilctl.design.pid import GAIN_NAMES, PIDSettings, planar_pid
 from recoilctl.ocp.launcher import preset as launcher_preset
 from recoilctl.ocp.model import PlantModel
@@ -67,7 +69,7 @@ output_dt = 0.001
 shots = [0.5]
 """
 
-CONTROLLER_KINDS = {"pid": GAIN_NAMES}
+CONTROLLER_KINDS = {"pid": GAIN_NAMES, "pd": PD_GAIN_NAMES}
 PULSE_SHAPES = ("parabola", "rectangle", "half-sine", "table")
 
 
@@ -506,6 +508,9 @@ def build_controller(study: Study, model: PlantModel, op: OperatingPoint) -> Con
     spec = study.controller
     if spec is None:
         return None
+    if spec.kind == "pd":
+        return quad_pd(model, op, gains=spec.gains, rate_hz=spec.rate_hz,
+                       setpoint=study.scenario.reference, saturate=spec.saturate)
     return planar_pid(model, op, gains=spec.gains, rate_hz=spec.rate_hz,
                       setpoint=study.scenario.reference,
                       settings=PIDSettings(saturate=spec.saturate,
