@@ -112,3 +112,29 @@ def test_usage_errors_exit_2_with_one_line(capsys, argv):
     status, out, err = run(capsys, *argv)
     assert status == 2 and out == ""
     assert err.count("\n") == 1 and err.startswith("recoilctl: ")
+
+
+STUDIES = __import__("pathlib").Path(__file__).parent / "studies"
+
+
+def test_fig314_study_prints_the_thesis_transfer_function(capsys):
+    _, out, _ = run(capsys, "linearize", str(STUDIES / "thesis_fig314.toml"), "--json")
+    tf = {(t["input"], t["output"]): t for t in json.loads(out)["transfer_functions"]}
+    entry = tf[("tau", "theta")]
+    # thesis Fig. 3.14, printed to 4 significant digits
+    np.testing.assert_allclose(entry["full"]["den"],
+                               [1, 9.905, 84.34, 343.4, 976.3, 1684, 2406], rtol=6e-4)
+    np.testing.assert_allclose(entry["full"]["num"], [0.1, 0.4905, 0.981, 0, 0], atol=1e-9)
+    assert len(entry["minimal"]["den"]) == 5
+
+
+def test_quad_pd_study_simulates(capsys):
+    status, out, _ = run(capsys, "simulate", str(STUDIES / "quad3d_pd.toml"), "--json",
+                         "--set", "scenario.t_end=1.0")
+    assert status == 0
+    doc = json.loads(out)
+    assert doc["controller"]["design"] == "pd"
+    assert set(doc["controls"]) == {"gamma1", "gamma2", "gamma3", "gamma4"}
+    theta = np.array(doc["states"]["theta"])
+    # the kick pitches the nose down (positive theta about body y) before the PD recovers
+    assert theta.max() > np.radians(5) and doc["metrics"]["status"] == "ok"
