@@ -99,6 +99,10 @@ class Controller(ABC):
         """Return the internal state to :meth:`initial_internal`."""
         self._z = self.initial_internal()
 
+    def stats(self) -> dict[str, float | int]:
+        """Run statistics since the last reset (an MPC's solve times and fallbacks); none here."""
+        return {}
+
     def __call__(self, t: float, x: np.ndarray) -> np.ndarray:
         """Command for the sample at time ``t`` [s] from the measured state ``x``."""
         u, self._z = self.step(t, np.asarray(x, dtype=float), self._z)

@@ -50,13 +50,15 @@ class Evaluation:
     shots: tuple[ShotMetrics, ...]
     summary: dict[str, Any]
     burst: BurstStatistics | None
+    controller_stats: dict[str, Any]
 
     def metrics(self) -> dict[str, Any]:
         """Metrics keyed by unit-suffixed name: the worst shot's value, then the details.
 
         Keys such as ``exit_error_deg`` hold the worst value over the shots (the only value for
         a single shot); ``per_shot`` lists every shot, ``summary`` the worst and mean of each,
-        ``burst`` the precision, accuracy and predicted pattern (with two or more shots).
+        ``burst`` the precision, accuracy and predicted pattern (with two or more shots),
+        ``controller`` the design's run statistics (e.g. MPC solve times and fallbacks).
         """
         worst = {k[:-4]: v for k, v in self.summary.items() if k.endswith("_max")}
         return {"status": self.summary["status"], **worst,
@@ -64,7 +66,8 @@ class Evaluation:
                 "recovered_inner": self.summary["recovered_inner_all"],
                 "diverged_at_s": self.trajectory.info["diverged"],
                 "per_shot": [m.as_dict() for m in self.shots], "summary": self.summary,
-                "burst": self.burst.as_dict() if self.burst is not None else None}
+                "burst": self.burst.as_dict() if self.burst is not None else None,
+                "controller": self.controller_stats}
 
 
 def evaluate(model: PlantModel, controller: Controller, scenario: Scenario, *,
@@ -81,4 +84,5 @@ def evaluate(model: PlantModel, controller: Controller, scenario: Scenario, *,
     if len(rows) > 1:
         burst = burst_statistics(rows, dispersion_deg=judging.dispersion_deg,
                                  target_distance=judging.target_distance, seed=judging.seed)
-    return Evaluation(trajectory=traj, shots=rows, summary=summary(rows), burst=burst)
+    return Evaluation(trajectory=traj, shots=rows, summary=summary(rows), burst=burst,
+                      controller_stats=controller.stats())
