@@ -19,7 +19,7 @@ response to a torque impulse.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from types import MappingProxyType
 from typing import Any, Mapping, Sequence
 
@@ -33,13 +33,13 @@ from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.signals import Signal, index_of
 from recoilctl.ocp.trim import OperatingPoint
 
-GAINS = ("kp_theta", "kd_theta")
-"""The swept gains, rows then columns of every table."""
 SAMPLES = 2048
 """Default number of impulse-response samples per grid point."""
+MAX_TIME_CONSTANTS = 20.0
+"""Longest impulse record, in time constants of the slowest visible pole."""
 VISIBLE_TOL = 1e-8
 """A mode whose residue in the channel is at most this times the largest is cancelled."""
-_CHUNK = 1024
+_CHUNK = 128  # rows per batch: 128 x 2048 samples x 8 B = 2 MB arrays stay in cache
 _ANY_RATE_HZ = 1.0  # the continuous law that linearize() closes does not use the sample rate
 
 
@@ -110,7 +110,8 @@ def closed_loop_basis(model: PlantModel, op: OperatingPoint, *, base_gains: Mapp
     Raises
     ------
     ValueError
-        If the channel has a direct feedthrough or its ``b``/``c`` depend on the gains.
+        If the channel is zero, has a direct feedthrough, or its ``b``/``c`` depend on the
+        gains.
     """
     lins = [linearize(model, op, controller=planar_pid(
         model, op, gains={**base_gains, "kp_theta": kp, "kd_theta": kd}, rate_hz=_ANY_RATE_HZ))
@@ -126,6 +127,8 @@ def closed_loop_basis(model: PlantModel, op: OperatingPoint, *, base_gains: Mapp
     b, c = lin.B[:, j], lin.C[i, :]
     pattern = (a0 != 0) | (a_kp != 0) | (a_kd != 0)
     keep = _closure(pattern, b != 0) & _closure(pattern.T, c != 0)
+    if not keep.any():
+        raise ValueError(f"{channel[0]} -> {channel[1]} is identically zero")
     return ClosedLoopBasis(A0=a0, A_kp=a_kp, A_kd=a_kd, b=b, c=c, states=lin.states, keep=keep,
                            input=lin.inputs[j], output=lin.outputs[i])
 
@@ -149,7 +152,9 @@ class AnalogyFit:
         Equivalent inertia, stiffness and damping [input unit s^2, input unit, input unit s,
         per output unit].
     fit_error : numpy.ndarray
-        :math:`\\|y - \\hat y\\|_2/\\|y\\|_2` on the sampled response [1].
+        :math:`\\|y - \\hat y\\|_2/\\|y\\|_2` on the sampled response [1], :math:`\\hat y` the
+        fitted Eq. (3.10) (for the exact route the dominant pair's own response; ``nan`` for
+        an exactly double pole).
     valid : numpy.ndarray
         Where the fit exists.
     """
@@ -215,8 +220,9 @@ def channel_modes(A: np.ndarray, b: np.ndarray, c: np.ndarray) -> dict[str, np.n
     -------
     dict
         Per row: ``poles``, ``residues`` ``(N, n)``, ``visible`` ``(N, n)``; ``stable``,
-        ``paired``; ``zeta, wn, gain`` (``nan`` unless ``stable & paired``); ``sigma_slow`` and
-        ``radius``, the slowest visible decay rate and largest visible modulus [1/s].
+        ``paired``; ``zeta, wn, gain`` (``nan`` unless ``stable & paired``), ``pair``
+        :math:`(p_1, p_2)`; ``sigma_slow``, the slowest visible decay rate [1/s], and
+        ``omega_max``, the fastest visible oscillation [rad/s].
     """
     lam, v = np.linalg.eig(A)
     left = np.linalg.solve(v, np.broadcast_to(b, lam.shape)[..., None])[..., 0]
@@ -248,7 +254,8 @@ def channel_modes(A: np.ndarray, b: np.ndarray, c: np.ndarray) -> dict[str, np.n
         gain = np.where(big_r.real < 0.0, -1.0, 1.0) * np.abs(big_r) / wn**2
     return {"poles": lam, "residues": res, "visible": visible, "stable": stable,
             "paired": paired, "zeta": zeta, "wn": wn, "gain": gain, "pair": (p1, p2),
-            "sigma_slow": -rightmost, "radius": radius}
+            "sigma_slow": -rightmost,
+            "omega_max": np.where(visible, np.abs(lam.imag), 0.0).max(axis=1)}
 
 
 def _powers(lam: np.ndarray, dt: np.ndarray, samples: int) -> tuple[np.ndarray, np.ndarray]:
@@ -270,7 +277,9 @@ def _powers(lam: np.ndarray, dt: np.ndarray, samples: int) -> tuple[np.ndarray, 
 
 def impulse_responses(lam: np.ndarray, res: np.ndarray, dt: np.ndarray, samples: int
                       ) -> np.ndarray:
-    """Exact samples :math:`y_k = c\\,e^{A k\\,dt} b = \\mathrm{Re}\\sum_i r_i e^{\\lambda_i k\\,dt}`.
+    """Exact samples of :math:`c\\,e^{A t} b` at :math:`t = k\\,dt`, from the modes:
+
+    .. math:: y_k = \\mathrm{Re}\\sum_i r_i e^{\\lambda_i k\\,dt}
 
     Synthesised from the modes already found for the exact route; ``scipy.linalg.expm`` on a
     stack loops in Python at 50-200 µs per matrix, more than the whole sweep's budget.
@@ -283,6 +292,11 @@ def impulse_responses(lam: np.ndarray, res: np.ndarray, dt: np.ndarray, samples:
         Sample spacing per row [s], shape ``(N,)``.
     samples : int
         Samples per row, from ``t = 0``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(N, samples)`` [output unit per input unit·s].
     """
     starts, offsets = _powers(lam, dt, samples)
     y = np.matmul(np.swapaxes(starts * res[..., None], 1, 2), offsets).real
@@ -306,7 +320,8 @@ def log_decrements(dt: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
     extremum times, then
 
     .. math:: \\zeta = \\frac{\\delta}{\\sqrt{4\\pi^2 + \\delta^2}},\\quad
-              \\omega_d = \\frac{2\\pi}{T_d},\\quad \\omega_n = \\frac{\\omega_d}{\\sqrt{1-\\zeta^2}}
+              \\omega_d = \\frac{2\\pi}{T_d},\\quad
+              \\omega_n = \\frac{\\omega_d}{\\sqrt{1-\\zeta^2}}
 
     and :math:`K` the least-squares gain of the unit Eq. (3.10) impulse response.
 
@@ -359,36 +374,42 @@ def log_decrements(dt: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
         g = (wn**2 / wd)[:, None] * g.reshape(n_rows, -1)[:, :y.shape[1]]
         yg, gg, yy = (np.einsum("ij,ij->i", a, b) for a, b in ((y, g), (g, g), (y, y)))
         gain = yg / gg
-        # ||y - K g||^2 = ||y||^2 (1 - cos^2) at the least-squares K: exact to ~1e-8 in err.
+        # At the least-squares K, ||y - K g||^2 = ||y||^2 (1 - cos^2): err resolved to ~1e-8.
         err = np.sqrt(np.clip(1.0 - yg * gain / yy, 0.0, None))
     return {"ok": ok, "zeta": zeta, "wn": np.where(ok, wn, np.nan),
             "gain": np.where(ok, gain, np.nan), "fit_error": np.where(ok, err, np.nan)}
 
 
-def record_lengths(pairs: dict[str, np.ndarray]) -> np.ndarray:
-    """Wanted impulse-record length per point [s], as :func:`recoilctl.linearize.second_order.
-    time_grid`: ``SETTLING_TIME_CONSTANTS`` time constants of the slowest visible pole and at
-    least ``MIN_PERIODS`` damped periods of the dominant pair."""
-    wd = pairs["wn"] * np.sqrt(np.clip(1.0 - pairs["zeta"]**2, 0.0, None))
+def record_lengths(wn: np.ndarray, zeta: np.ndarray, sigma_slow: np.ndarray) -> np.ndarray:
+    """Impulse-record length [s] for dominant pairs ``(wn, zeta)`` and slowest decay rates.
+
+    As :func:`recoilctl.linearize.second_order.time_grid`, ``SETTLING_TIME_CONSTANTS`` time
+    constants of the slowest pole and at least ``MIN_PERIODS`` damped periods of the pair,
+    but never more than ``MAX_TIME_CONSTANTS``: as :math:`\\zeta \\to 1^-` the period grows
+    without bound while the response has long decayed into rounding.
+    """
+    wd = wn * np.sqrt(np.clip(1.0 - zeta**2, 0.0, None))
     period = np.divide(2.0 * np.pi, wd, out=np.zeros_like(wd), where=wd > 0.0)
-    return np.maximum(SETTLING_TIME_CONSTANTS / pairs["sigma_slow"], MIN_PERIODS * period)
+    return np.minimum(np.maximum(SETTLING_TIME_CONSTANTS, MIN_PERIODS * period * sigma_slow),
+                      MAX_TIME_CONSTANTS) / sigma_slow
 
 
-def _time_steps(pairs: dict[str, np.ndarray], t_end: float | None, dt: float | None,
+def _time_steps(modes: dict[str, np.ndarray], t_end: float | None, dt: float | None,
                 samples: int) -> tuple[np.ndarray, int]:
     """Sample spacing per point [s] and the common number of samples."""
+    ends = record_lengths(modes["wn"], modes["zeta"], modes["sigma_slow"])
     if dt is not None:
-        ends = record_lengths(pairs) if t_end is None else np.array([float(t_end)])
-        n = int(np.ceil(np.max(ends, initial=0.0) / dt)) + 1
+        n = int(np.ceil((np.max(ends, initial=0.0) if t_end is None else t_end) / dt)) + 1
         if n > MAX_SAMPLES:
             raise ValueError(f"dt = {dt:g} s needs {n} samples per record (at most "
                              f"{MAX_SAMPLES})")
-        return np.full(pairs["wn"].shape, float(dt)), n
+        return np.full(ends.shape, float(dt)), n
     if t_end is not None:
-        return np.full(pairs["wn"].shape, float(t_end) / (samples - 1)), samples
-    # As time_grid: 10 samples per time constant of the fastest pole, which also keeps every
-    # mode far from aliasing; the record is cut short when the samples do not reach t_end.
-    return np.minimum(record_lengths(pairs) / (samples - 1), 0.1 / pairs["radius"]), samples
+        return np.full(ends.shape, float(t_end) / (samples - 1)), samples
+    # Ten samples per half period of the fastest visible oscillation keep every mode far
+    # from aliasing; the record is cut short when the samples do not reach its length.
+    with np.errstate(divide="ignore"):
+        return np.minimum(ends / (samples - 1), 0.1 * np.pi / modes["omega_max"]), samples
 
 
 @dataclass(frozen=True)
@@ -434,13 +455,14 @@ class AnalogySweep:
     thesis: AnalogyFit
     t_end: np.ndarray
     samples: int
-    tau_motor: float = field(default=0.0)
+    tau_motor: float = 0.0
 
     def units(self) -> dict[str, str]:
         """Units of the grids and of every :class:`AnalogyFit` array."""
         i, o = self.input.unit, self.output.unit
+        per_i = f"({i})" if set(i) & set("*/") else i
         return {"kp_theta": GAIN_UNITS["kp_theta"], "kd_theta": GAIN_UNITS["kd_theta"],
-                "zeta": "1", "wn": "rad/s", "wd": "rad/s", "gain": f"{o}/({i})",
+                "zeta": "1", "wn": "rad/s", "wd": "rad/s", "gain": f"{o}/{per_i}",
                 "i_eq": f"{i}*s^2/{o}", "k_eq": f"{i}/{o}", "c_eq": f"{i}*s/{o}",
                 "fit_error": "1", "t_end": "s"}
 
@@ -504,9 +526,9 @@ def _responses(modes: dict[str, Any], sel: np.ndarray, steps: np.ndarray, n: int
         y = impulse_responses(lam[s], res[s], steps[s], n)
         est = log_decrements(steps[s], y)
         with np.errstate(invalid="ignore"):
-            y_pair = impulse_responses(pair_lam[s], pair_res[s], steps[s], n)
-            est["pair_error"] = (np.linalg.norm(y - y_pair, axis=1)
-                                 / np.linalg.norm(y, axis=1))
+            miss = y - impulse_responses(pair_lam[s], pair_res[s], steps[s], n)
+            est["pair_error"] = np.sqrt(np.einsum("ij,ij->i", miss, miss)
+                                        / np.einsum("ij,ij->i", y, y))
         parts.append(est)
     keys = ("ok", "zeta", "wn", "gain", "fit_error", "pair_error")
     if not parts:
@@ -544,18 +566,18 @@ def sweep(model: PlantModel, op: OperatingPoint, *, base_gains: Mapping[str, flo
         Common impulse-record length [s].
     dt : float, optional
         Common sample spacing [s]; the record then lasts ``t_end`` or, without it, the longest
-        :func:`record_lengths`.
+        of the :func:`record_lengths`.
     samples : int
         Samples per record when ``dt`` is not given. Without ``t_end`` and ``dt`` each point
-        gets :func:`record_lengths` at 10 samples per time constant of its fastest visible
-        pole at least (as :func:`recoilctl.linearize.second_order.time_grid`), the record cut
-        short when ``samples`` do not reach that length.
+        gets its :func:`record_lengths` with at least 10 samples per half period of its
+        fastest visible oscillation, the record cut short when ``samples`` do not reach.
 
     Returns
     -------
     AnalogySweep
-        Points where the channel is unstable have ``stable`` false and ``nan`` fits; the
-        thesis route is also ``nan`` where the response does not oscillate (over-damped).
+        Points where the channel is unstable have ``stable`` false and ``nan`` fits; both
+        routes are also ``nan`` where the channel is first-order dominated (no pole pair),
+        and the thesis route where the response does not oscillate.
     """
     if samples < 3:
         raise ValueError(f"samples: must be >= 3 (got {samples})")
@@ -569,9 +591,11 @@ def sweep(model: PlantModel, op: OperatingPoint, *, base_gains: Mapping[str, flo
              else np.linalg.eigvals(basis.A(kp_flat, kd_flat)))
     loop_stable = poles.real.max(axis=1) < -MARGINAL_TOL * np.abs(poles).max(axis=1)
     good = modes["stable"] & modes["paired"]
+    # A first-order dominated channel has no second-order analogue; there the log decrement
+    # would only measure a minor, fast oscillation.
     sel = np.flatnonzero(good)
-    steps, n = _time_steps({k: v[sel] for k, v in modes.items() if k != "pair"}, t_end, dt,
-                           samples)
+    steps, n = _time_steps({k: modes[k][sel] for k in ("wn", "zeta", "sigma_slow",
+                                                        "omega_max")}, t_end, dt, samples)
     est = _responses(modes, sel, steps, n)
     exact = _fit("dominant_pair", shape, good, zeta=modes["zeta"][sel], wn=modes["wn"][sel],
                  gain=modes["gain"][sel], fit_error=est["pair_error"])

@@ -28,6 +28,7 @@ MARGINAL_TOL = 1e-9
 """A pole with real part above ``-MARGINAL_TOL * max|p|`` counts as marginally stable."""
 SETTLING_TIME_CONSTANTS = 8.0
 MIN_PERIODS = 2.0
+MAX_TIME_CONSTANTS = 40.0
 SAMPLES_PER_PERIOD = 200
 MAX_SAMPLES = 20001
 
@@ -364,7 +365,9 @@ def time_grid(entry: TransferEntry) -> np.ndarray:
     """Default samples for :func:`second_order` [s].
 
     The record lasts ``SETTLING_TIME_CONSTANTS`` (8) time constants of the slowest pole of the
-    minimal form, and at least ``MIN_PERIODS`` (2) damped periods of the dominant pair, with
+    minimal form, and at least ``MIN_PERIODS`` (2) damped periods of the dominant pair but never
+    more than ``MAX_TIME_CONSTANTS`` (40) time constants (a pair with zeta just below 1 has an
+    enormous period but has long decayed by then), with
     ``SAMPLES_PER_PERIOD`` samples per damped period and at least 10 per time constant of the
     fastest pole, capped at ``MAX_SAMPLES``.
 
@@ -377,7 +380,8 @@ def time_grid(entry: TransferEntry) -> np.ndarray:
     p = entry.minimal.poles()
     sigma = -float(np.max(p.real))
     period = 2.0 * np.pi / dom.wd if dom.wd > 0.0 else 0.0
-    t_end = max(SETTLING_TIME_CONSTANTS / sigma, MIN_PERIODS * period)
+    t_end = min(max(SETTLING_TIME_CONSTANTS / sigma, MIN_PERIODS * period),
+                MAX_TIME_CONSTANTS / sigma)
     dt = 0.1 / float(np.max(np.abs(p)))
     if period:
         dt = min(dt, period / SAMPLES_PER_PERIOD)

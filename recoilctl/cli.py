@@ -16,6 +16,7 @@ import numpy as np
 from recoilctl import __version__
 from recoilctl.design.controller import ControllerError
 from recoilctl.design.stability import UnstableError, require_stable
+from recoilctl.design.tuning import TuningError, tune
 from recoilctl.linearize.linear_model import LinearModel, linearize
 from recoilctl.linearize.second_order import FitError, second_order
 from recoilctl.linearize.transfer import transfer_matrix
@@ -27,7 +28,7 @@ from recoilctl.study import (Study, StudyError, build_controller, build_judging,
 from recoilctl.validate.evaluate import evaluate
 
 USER_ERRORS = (StudyError, ParameterError, TrimError, ControllerError, RecoilError,
-               UnstableError)
+               UnstableError, TuningError)
 
 
 class UsageError(Exception):
@@ -181,6 +182,83 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+CHANNELS = {"rig2d": ("F4", "theta")}
+"""Recoil channel the analogy sweeps, where it is not the planar ``tau -> theta``."""
+
+
+def tune_report(study: Study) -> dict[str, Any]:
+    """The ``tune`` verb's result: thesis §3.2 steps 1-6 as data."""
+    if study.controller is None or study.controller.kind != "pid":
+        raise StudyError("controller.kind: the analogy tunes the planar pid; give a [controller] "
+                         "with kind = \"pid\"")
+    model = build_plant(study)
+    op = operating_point(model)
+    spec, gains = study.tuning, dict(study.controller.gains)
+    for name in ("kp_theta", "kd_theta"):
+        if getattr(spec, name) is None and not gains.get(name, 0.0) > 0.0:
+            raise StudyError(f"tuning.{name}: give a range, or a positive "
+                             f"controller.gains.{name} to centre one on")
+    kp = spec.kp_theta or (gains["kp_theta"] / 4, gains["kp_theta"] * 4)
+    kd = spec.kd_theta or (gains["kd_theta"] / 4, gains["kd_theta"] * 4)
+    result = tune(model, op, base_gains=gains, kp_values=np.geomspace(*kp, spec.grid),
+                  kd_values=np.geomspace(*kd, spec.grid), zeta=spec.zeta, wn=spec.wn,
+                  channel=CHANNELS.get(model.name, ("tau", "theta")), method=spec.method,
+                  open_loops=spec.open_loops, rate_hz=study.controller.rate_hz)
+    return result.as_dict()
+
+
+def _print_table(table: list[list[Any]], stable: list[list[bool]], every: int) -> None:
+    header, rows = table[0], table[1:]
+    cols = list(range(1, len(header), every))
+    print(f"  {header[0]}")
+    print("  " + " " * 9 + "".join(f"{header[c]:>9.3g}" for c in cols))
+    for i in range(0, len(rows), every):
+        cells = [f"{rows[i][c]:>9.3g}" if rows[i][c] is not None
+                 else f"{'-' if stable[i][c - 1] else 'unstable':>9}" for c in cols]
+        print(f"  {rows[i][0]:>9.3g}" + "".join(cells))
+
+
+def _print_tune(report: dict[str, Any], source: str) -> None:
+    grid = report["grid"]
+    every = max(1, len(grid["kp_theta"]) // 8)
+    print(f"{report['plant']}: analogy tuning on {' -> '.join(report['channel'])}, "
+          f"open loops {report['open_loops'] or 'none'}, study: {source}")
+    print("('-': no such fit at a stable point, e.g. no oscillation for the log decrement)")
+    for name, caption in (("zeta", "Fig. 3.16"), ("wd", "Fig. 3.17")):
+        for method in ("thesis", "exact"):
+            print(f"\n{caption} equivalent ({method}):")
+            _print_table(report["tables"][name][method], grid["stable"], every)
+    rel = report["relationship"]
+    print(f"\nrelationship ({rel['method']}, {rel['points']} points):")
+    for q in ("k_eq", "c_eq", "i_eq"):
+        fit = rel[q]
+        print(f"  {q} = {fit['const']:.4g} {fit['per_kp_theta']:+.4g} kp_theta "
+              f"{fit['per_kd_theta']:+.4g} kd_theta [{fit['units']['const']}]   "
+              f"(relative residual {fit['residual']:.3g})")
+    choice = report["choice"]
+    print(f"\nchosen for zeta = {choice['zeta']:g}, wn = {choice['wn']:.4g} rad/s "
+          f"({choice['rule']}): kp_theta = {report['gains']['kp_theta']:.4g}, "
+          f"kd_theta = {report['gains']['kd_theta']:.4g}")
+    conf = report["confirmation"]
+    for key in ("linear_least_squares", "nonlinear_least_squares", "linear_dominant"):
+        fit = conf.get(key)
+        if fit:
+            print(f"  confirmation, {key.replace('_', ' ')}: zeta {fit['zeta']:.3f}, "
+                  f"wn {fit['wn']:.3f} rad/s")
+    for note in conf["notes"]:
+        print(f"  note: {note}")
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    study = load_study(args.study, tuple(args.set))
+    report = tune_report(study)
+    if args.json:
+        print(json.dumps(report, allow_nan=False))
+    else:
+        _print_tune(report, study.source)
+    return 0
+
+
 def _add_study_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("study", nargs="?", help="study TOML file (default: built-in study)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -202,6 +280,9 @@ def build_parser() -> argparse.ArgumentParser:
                            "with per-shot metrics")
     _add_study_arguments(sim)
     sim.set_defaults(run=_cmd_simulate)
+    tun = verbs.add_parser("tune", help="spring-mass-damper analogy tuning (thesis §3.2)")
+    _add_study_arguments(tun)
+    tun.set_defaults(run=_cmd_tune)
     return parser
 
 

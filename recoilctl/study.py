@@ -168,6 +168,35 @@ class ScenarioSpec:
 
 
 @dataclass(frozen=True)
+class TuningSpec:
+    """``[tuning]``: the spring–mass–damper analogy (thesis §3.2) settings.
+
+    Parameters
+    ----------
+    zeta : float
+        Target damping ratio of the equivalent system (1 = critically damped).
+    wn : float or None
+        Target natural frequency [rad/s]; default a quarter of the motor-lag corner.
+    kp_theta, kd_theta : tuple of float
+        Swept ranges [N m/rad], [N m s/rad]; default 1/4 to 4 times the study's gains.
+    grid : int
+        Points per axis.
+    open_loops : tuple of str
+        Loops opened for the sweep (default ``("x",)``: the thesis tuned the attitude loop).
+    method : str
+        ``"exact"`` (dominant poles) or ``"thesis"`` (logarithmic decrement) relationship.
+    """
+
+    zeta: float = 1.0
+    wn: float | None = None
+    kp_theta: tuple[float, float] | None = None
+    kd_theta: tuple[float, float] | None = None
+    grid: int = 40
+    open_loops: tuple[str, ...] = ("x",)
+    method: str = "exact"
+
+
+@dataclass(frozen=True)
 class Study:
     """A validated study: what to model, what kicks it, how it is controlled, what to run."""
 
@@ -176,6 +205,7 @@ class Study:
     controller: ControllerSpec | None
     scenario: ScenarioSpec
     source: str
+    tuning: TuningSpec = TuningSpec()
 
 
 def _keys(table: Any, path: str, allowed: tuple[str, ...]) -> dict[str, Any]:
@@ -413,6 +443,36 @@ def _scenario(table: Any, plant: PlantSpec) -> ScenarioSpec:
         target_distance=scalar("target_distance", positive=True))
 
 
+def _range(value: Any, path: str) -> tuple[float, float]:
+    if not isinstance(value, list) or len(value) != 2:
+        raise StudyError(f"{path}: must be [low, high] (got {value!r})")
+    low, high = (_number(v, f"{path}[{i}]", positive=True) for i, v in enumerate(value))
+    if not low < high:
+        raise StudyError(f"{path}: low must be below high (got {value!r})")
+    return low, high
+
+
+def _tuning(table: Any) -> TuningSpec:
+    table = _keys(table, "tuning", tuple(f.name for f in dataclasses.fields(TuningSpec)))
+    default = TuningSpec()
+    grid = table.get("grid", default.grid)
+    if isinstance(grid, bool) or not isinstance(grid, int) or not 3 <= grid <= 400:
+        raise StudyError(f"tuning.grid: must be an integer from 3 to 400 (got {grid!r})")
+    loops = table.get("open_loops", list(default.open_loops))
+    if not isinstance(loops, list) or any(v not in ("x", "y") for v in loops):
+        raise StudyError(f"tuning.open_loops: must be a list of \"x\", \"y\" (got {loops!r})")
+    method = table.get("method", default.method)
+    if method not in ("exact", "thesis"):
+        raise StudyError(f"tuning.method: must be \"exact\" or \"thesis\" (got {method!r})")
+    wn = table.get("wn")
+    return TuningSpec(
+        zeta=_number(table.get("zeta", default.zeta), "tuning.zeta", positive=True),
+        wn=None if wn is None else _number(wn, "tuning.wn", positive=True),
+        kp_theta=_range(table["kp_theta"], "tuning.kp_theta") if "kp_theta" in table else None,
+        kd_theta=_range(table["kd_theta"], "tuning.kd_theta") if "kd_theta" in table else None,
+        grid=grid, open_loops=tuple(loops), method=method)
+
+
 def parse_study(data: dict[str, Any], *, base: Path = Path("."), source: str = "<data>"
                 ) -> Study:
     """Validate a study given as parsed TOML data.
@@ -431,7 +491,7 @@ def parse_study(data: dict[str, Any], *, base: Path = Path("."), source: str = "
     StudyError
         Naming the dotted key path and the reason.
     """
-    _keys(data, "", ("plant", "launcher", "controller", "scenario"))
+    _keys(data, "", ("plant", "launcher", "controller", "scenario", "tuning"))
     for section in ("plant", "launcher"):
         if section not in data:
             raise StudyError(f"{section}: missing section [{section}]")
@@ -445,7 +505,7 @@ def parse_study(data: dict[str, Any], *, base: Path = Path("."), source: str = "
     controller = _controller(data["controller"]) if "controller" in data else None
     scenario = _scenario(data.get("scenario", {}), plant)
     return Study(plant=plant, launcher=launcher, controller=controller, scenario=scenario,
-                 source=source)
+                 source=source, tuning=_tuning(data.get("tuning", {})))
 
 
 def apply_override(data: dict[str, Any], assignment: str) -> None:

@@ -138,3 +138,33 @@ def test_quad_pd_study_simulates(capsys):
     theta = np.array(doc["states"]["theta"])
     # the kick pitches the nose down (positive theta about body y) before the PD recovers
     assert theta.max() > np.radians(5) and doc["metrics"]["status"] == "ok"
+
+
+def test_tune_prints_tables_and_gains_that_the_confirmation_checks(capsys):
+    status, out, _ = run(capsys, "tune", "--json", "--set", "tuning.grid=12")
+    assert status == 0
+    doc = json.loads(out)
+    assert len(doc["grid"]["kp_theta"]) == len(doc["grid"]["kd_theta"]) == 12
+    zeta = doc["tables"]["zeta"]["exact"]
+    assert len(zeta) == 13 and len(zeta[0]) == 13  # header row/column + 12 x 12
+    gains = doc["gains"]
+    assert gains["kp_theta"] > 0 and gains["kd_theta"] > 0
+    assert gains["kp_x"] == 0.48  # the x loop is restored after the attitude-only sweep
+    assert doc["confirmation"]["nonlinear_least_squares"]["zeta"] > 0
+
+
+def test_tune_rejects_a_study_without_pid(capsys, tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text('[plant]\nmodel = "planar3dof"\n[launcher]\npreset = "thesis-32acp"\n')
+    status, out, err = run(capsys, "tune", str(path))
+    assert status == 2 and "controller.kind" in err
+
+
+@pytest.mark.parametrize("setting, message", [
+    ("tuning.grid=1", "tuning.grid: must be an integer from 3 to 400"),
+    ("tuning.kp_theta=[2, 1]", "tuning.kp_theta: low must be below high"),
+    ("tuning.method='guess'", "tuning.method"),
+])
+def test_bad_tuning_settings(capsys, setting, message):
+    status, _, err = run(capsys, "tune", "--set", setting)
+    assert status == 2 and message in err

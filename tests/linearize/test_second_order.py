@@ -134,3 +134,22 @@ def test_time_grid_covers_eight_slow_time_constants_and_two_periods():
     assert t[0] == 0.0 and t[-1] == pytest.approx(80.0)
     heavy = _entry([1.0], [1.0, 1.8, 1.0])  # zeta 0.9: 2 periods outlast 8 time constants
     assert time_grid(heavy)[-1] == pytest.approx(2 * 2 * np.pi / np.sqrt(1 - 0.81))
+
+
+def test_time_grid_is_bounded_for_a_pair_just_below_critical_damping():
+    from recoilctl.design.pid import planar_pid
+    from recoilctl.linearize import linearize, transfer_matrix
+    from recoilctl.linearize.second_order import second_order, time_grid
+    from recoilctl.ocp import planar3dof
+    from recoilctl.ocp.trim import operating_point
+
+    model = planar3dof.build(planar3dof.Planar3DofParams(tau_motor=0.0))
+    op = operating_point(model)
+    # kd = 2 sqrt(kp I) (1 - 1e-9): zeta just below 1, damped period ~ 1e4 s
+    gains = {"kp_theta": 3.31, "kd_theta": 0.662, "kp_y": 19.6, "kd_y": 10.5}
+    entry = transfer_matrix(linearize(model, op, controller=planar_pid(
+        model, op, gains=gains, rate_hz=250.0))).entry("tau", "theta")
+    t = time_grid(entry)
+    assert t[-1] <= 40.0 / 10.0 + 1e-9
+    fit = second_order(entry).least_squares
+    assert abs(fit.zeta - 1.0) < 1e-6 and abs(fit.wn - 10.0) < 1e-6
