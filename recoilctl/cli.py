@@ -6,9 +6,12 @@ Bad input of any kind ends with one line on stderr and exit status 2; nothing is
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
+import tempfile
+from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
@@ -16,16 +19,20 @@ import numpy as np
 from recoilctl import __version__
 from recoilctl.design.controller import ControllerError
 from recoilctl.design.stability import UnstableError, require_stable
-from recoilctl.design.tuning import TuningError, tune
+from recoilctl.design.presets import reference_gains
+from recoilctl.design.tuning import TuningError, TuningResult, tune
 from recoilctl.linearize.linear_model import LinearModel, linearize
 from recoilctl.linearize.second_order import FitError, second_order
 from recoilctl.linearize.transfer import transfer_matrix
 from recoilctl.ocp.params import ParameterError
+from recoilctl.ocp import rig2d
+from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.recoil import RecoilError
-from recoilctl.ocp.trim import TrimError, operating_point
+from recoilctl.ocp.trim import OperatingPoint, TrimError, operating_point
 from recoilctl.study import (Study, StudyError, build_controller, build_judging, build_plant,
                              build_scenario, load_study)
 from recoilctl.validate.evaluate import evaluate
+from recoilctl.validate.reproduction import Burst, chapter5, fig314, render
 
 USER_ERRORS = (StudyError, ParameterError, TrimError, ControllerError, RecoilError,
                UnstableError, TuningError)
@@ -186,13 +193,10 @@ CHANNELS = {"rig2d": ("F4", "theta")}
 """Recoil channel the analogy sweeps, where it is not the planar ``tau -> theta``."""
 
 
-def tune_report(study: Study) -> dict[str, Any]:
-    """The ``tune`` verb's result: thesis §3.2 steps 1-6 as data."""
+def _tuning_of(study: Study, model: PlantModel, op: OperatingPoint) -> TuningResult:
     if study.controller is None or study.controller.kind != "pid":
         raise StudyError("controller.kind: the analogy tunes the planar pid; give a [controller] "
                          "with kind = \"pid\"")
-    model = build_plant(study)
-    op = operating_point(model)
     spec, gains = study.tuning, dict(study.controller.gains)
     for name in ("kp_theta", "kd_theta"):
         if getattr(spec, name) is None and not gains.get(name, 0.0) > 0.0:
@@ -200,11 +204,58 @@ def tune_report(study: Study) -> dict[str, Any]:
                              f"controller.gains.{name} to centre one on")
     kp = spec.kp_theta or (gains["kp_theta"] / 4, gains["kp_theta"] * 4)
     kd = spec.kd_theta or (gains["kd_theta"] / 4, gains["kd_theta"] * 4)
-    result = tune(model, op, base_gains=gains, kp_values=np.geomspace(*kp, spec.grid),
-                  kd_values=np.geomspace(*kd, spec.grid), zeta=spec.zeta, wn=spec.wn,
-                  channel=CHANNELS.get(model.name, ("tau", "theta")), method=spec.method,
-                  open_loops=spec.open_loops, rate_hz=study.controller.rate_hz)
-    return result.as_dict()
+    return tune(model, op, base_gains=gains, kp_values=np.geomspace(*kp, spec.grid),
+                kd_values=np.geomspace(*kd, spec.grid), zeta=spec.zeta, wn=spec.wn,
+                channel=CHANNELS.get(model.name, ("tau", "theta")), method=spec.method,
+                open_loops=spec.open_loops, rate_hz=study.controller.rate_hz)
+
+
+def tune_report(study: Study) -> dict[str, Any]:
+    """The ``tune`` verb's result: thesis §3.2 steps 1-6 as data."""
+    model = build_plant(study)
+    return _tuning_of(study, model, operating_point(model)).as_dict()
+
+
+REPRODUCE_COMMAND = "recoilctl reproduce --out validate/REPRODUCTION.md"
+
+
+def reproduction_page(study: Study) -> str:
+    """The REPRODUCTION page for a planar3dof study: its tuned PID and the thesis's rig."""
+    if study.plant.model != "planar3dof":
+        raise StudyError(f"plant.model: reproduce runs the thesis's planar3dof and rig2d "
+                         f"comparisons, not {study.plant.model}")
+    model = build_plant(study)
+    op = operating_point(model)
+    tuned = _tuning_of(study, model, op)
+    reference = reference_gains(tuned.gains["kp_theta"], tuned.gains["kd_theta"],
+                                inertia=model.params.I, g=model.params.g)
+    reference.update({k: v for k, v in tuned.gains.items() if k.endswith("_y")})
+    rig = rig2d.build(dataclasses.replace(rig2d.Rig2dParams(), Q=study.launcher.offset))
+    rate = study.controller.rate_hz
+    rows = chapter5(model, rig, reference=reference, pulse=study.launcher.pulse,
+                    offset=study.launcher.offset, rate_hz=rate, judging=build_judging(study))
+    return render(fig=fig314(), tuning=tuned, rows=rows, burst=Burst(),
+                  command=REPRODUCE_COMMAND if study.source == "built-in default study"
+                  else f"recoilctl reproduce {study.source}", study_source=study.source,
+                  rate_hz=rate)
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename (no half files)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile("w", encoding="utf-8", dir=path.parent, delete=False,
+                                     prefix=f".{path.name}.", suffix=".tmp") as tmp:
+        tmp.write(text)
+    os.replace(tmp.name, path)
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    page = reproduction_page(load_study(args.study, tuple(args.set)))
+    if args.out:
+        write_atomic(Path(args.out), page)
+    else:
+        sys.stdout.write(page)
+    return 0
 
 
 def _print_table(table: list[list[Any]], stable: list[list[bool]], every: int) -> None:
@@ -283,6 +334,13 @@ def build_parser() -> argparse.ArgumentParser:
     tun = verbs.add_parser("tune", help="spring-mass-damper analogy tuning (thesis §3.2)")
     _add_study_arguments(tun)
     tun.set_defaults(run=_cmd_tune)
+    rep = verbs.add_parser("reproduce", help="the thesis's chapter 3 and 5 tables in "
+                           "simulation, as Markdown")
+    rep.add_argument("study", nargs="?", help="study TOML file (default: built-in study)")
+    rep.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                     help="override a study value")
+    rep.add_argument("--out", metavar="FILE", help="write the page here (default: stdout)")
+    rep.set_defaults(run=_cmd_reproduce)
     return parser
 
 

@@ -21,6 +21,8 @@ from recoilctl.design.controller import Controller
 from recoilctl.design.pd import GAIN_NAMES as PD_GAIN_NAMES
 from recoilctl.design.pd import quad_pd
 from recoilctl.design.pid import GAIN_NAMES, PIDSettings, planar_pid
+from recoilctl.design.presets import PRESETS as THESIS_PRESETS
+from recoilctl.design.presets import preset_gains, reference_gains
 from recoilctl.ocp.launcher import preset as launcher_preset
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.mount import recoil_input
@@ -113,13 +115,19 @@ class LauncherSpec:
 
 @dataclass(frozen=True)
 class ControllerSpec:
-    """``[controller]``: design kind, sample rate [Hz], gains by name, command limiting."""
+    """``[controller]``: design kind, sample rate [Hz], gains by name, command limiting.
+
+    With ``preset`` (one of the thesis's Fig. 5.6 configurations) the gains are the SI
+    reference for configuration 6, scaled by :func:`recoilctl.design.presets.preset_gains`;
+    reference terms not given follow :func:`~recoilctl.design.presets.reference_gains`.
+    """
 
     kind: str
     rate_hz: float
     gains: Mapping[str, float]
     saturate: bool = False
     anti_windup: bool = False
+    preset: str | None = None
 
 
 @dataclass(frozen=True)
@@ -350,7 +358,8 @@ def _explicit_pulse(table: dict[str, Any], base: Path) -> Pulse:
 
 
 def _controller(table: Any) -> ControllerSpec:
-    table = _keys(table, "controller", ("kind", "rate_hz", "gains", "saturate", "anti_windup"))
+    table = _keys(table, "controller", ("kind", "rate_hz", "gains", "saturate", "anti_windup",
+                                        "preset"))
     kind = table.get("kind")
     if kind not in CONTROLLER_KINDS:
         raise StudyError(f"controller.kind: unknown kind {kind!r} (expected one of "
@@ -365,7 +374,17 @@ def _controller(table: Any) -> ControllerSpec:
         flags[key] = table.get(key, False)
         if not isinstance(flags[key], bool):
             raise StudyError(f"controller.{key}: must be true or false (got {flags[key]!r})")
-    return ControllerSpec(kind=kind, rate_hz=rate, gains=MappingProxyType(values), **flags)
+    preset = table.get("preset")
+    if preset is not None:
+        if kind != "pid" or preset not in THESIS_PRESETS:
+            raise StudyError(f"controller.preset: unknown {kind} preset {preset!r} (expected "
+                             f"one of {', '.join(THESIS_PRESETS)} with kind = \"pid\")")
+        for term in ("kp_theta", "kd_theta"):
+            if not values.get(term, 0.0) > 0.0:
+                raise StudyError(f"controller.gains.{term}: a preset scales a positive "
+                                 f"reference {term}")
+    return ControllerSpec(kind=kind, rate_hz=rate, gains=MappingProxyType(values),
+                          preset=preset, **flags)
 
 
 SCENARIO_KEYS = ("t_end", "output_dt", "initial", "shots", "burst", "trigger_jitter",
@@ -571,10 +590,23 @@ def build_controller(study: Study, model: PlantModel, op: OperatingPoint) -> Con
     if spec.kind == "pd":
         return quad_pd(model, op, gains=spec.gains, rate_hz=spec.rate_hz,
                        setpoint=study.scenario.reference, saturate=spec.saturate)
-    return planar_pid(model, op, gains=spec.gains, rate_hz=spec.rate_hz,
+    return planar_pid(model, op, gains=controller_gains(study, model), rate_hz=spec.rate_hz,
                       setpoint=study.scenario.reference,
                       settings=PIDSettings(saturate=spec.saturate,
                                            anti_windup=spec.anti_windup))
+
+
+def controller_gains(study: Study, model: PlantModel) -> dict[str, float]:
+    """The gains the study's controller runs with (a preset scaled from its reference)."""
+    spec = study.controller
+    if spec is None or spec.preset is None:
+        return dict(spec.gains) if spec else {}
+    params = model.params
+    inertia = getattr(params, "I", None) or getattr(params, "I1")
+    reference = reference_gains(spec.gains["kp_theta"], spec.gains["kd_theta"],
+                                inertia=inertia, g=params.g)
+    reference.update(spec.gains)
+    return preset_gains(spec.preset, reference)
 
 
 def build_scenario(study: Study, model: PlantModel, op: OperatingPoint) -> Scenario:
