@@ -5,8 +5,11 @@ Every design takes a plant and an operating point and returns a :class:`Controll
 
 from recoilctl.design.controller import Controller, ControllerError
 from recoilctl.design.gains import Gain, GainTable
+from recoilctl.design.lqr import StateFeedback, default_weights, lqr
 from recoilctl.design.pd import QuadPD, quad_pd
+from recoilctl.design.place import place
 from recoilctl.design.pid import GAIN_NAMES, PIDSettings, PlanarPID, planar_pid
 
 __all__ = ["GAIN_NAMES", "Controller", "ControllerError", "Gain", "GainTable", "PIDSettings",
-           "PlanarPID", "QuadPD", "planar_pid", "quad_pd"]
+           "PlanarPID", "QuadPD", "StateFeedback", "default_weights", "lqr", "place",
+           "planar_pid", "quad_pd"]

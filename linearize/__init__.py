@@ -3,6 +3,7 @@
 ``linearize`` -> ``LinearModel`` -> ``transfer_matrix`` -> ``second_order`` fits.
 """
 
+from recoilctl.linearize.discretize import DiscreteLinearModel, discretize
 from recoilctl.linearize.linear_model import LinearModel, linearize
 from recoilctl.linearize.second_order import (FitError, SecondOrderFit, SecondOrderResult,
                                               dominant_pair, fit_least_squares,
@@ -10,7 +11,7 @@ from recoilctl.linearize.second_order import (FitError, SecondOrderFit, SecondOr
 from recoilctl.linearize.transfer import (Polynomials, TransferEntry, TransferMatrix, impulse,
                                           step, transfer_matrix)
 
-__all__ = ["FitError", "LinearModel", "Polynomials", "SecondOrderFit", "SecondOrderResult",
+__all__ = ["DiscreteLinearModel", "FitError", "LinearModel", "Polynomials", "SecondOrderFit", "SecondOrderResult",
            "TransferEntry", "TransferMatrix", "dominant_pair", "fit_least_squares",
-           "fit_log_decrement", "impulse", "linearize", "second_order", "step",
+           "fit_log_decrement", "impulse", "discretize", "linearize", "second_order", "step",
            "transfer_matrix"]

@@ -17,9 +17,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from recoilctl.design.controller import Controller
+from recoilctl.design.controller import Controller, ControllerError
 from recoilctl.design.pd import GAIN_NAMES as PD_GAIN_NAMES
+from recoilctl.design.lqr import default_weights, lqr
 from recoilctl.design.pd import quad_pd
+from recoilctl.design.place import place
 from recoilctl.design.pid import GAIN_NAMES, PIDSettings, planar_pid
 from recoilctl.design.presets import PRESETS as THESIS_PRESETS
 from recoilctl.design.presets import preset_gains, reference_gains
@@ -71,7 +73,10 @@ output_dt = 0.001
 shots = [0.5]
 """
 
-CONTROLLER_KINDS = {"pid": GAIN_NAMES, "pd": PD_GAIN_NAMES}
+CONTROLLER_KINDS = {"pid": GAIN_NAMES, "pd": PD_GAIN_NAMES, "lqr": (), "place": ()}
+DESIGN_OPTIONS = {"pid": (), "pd": (), "lqr": ("weights", "integral", "discrete"),
+                  "place": ("poles", "discrete")}
+"""Design-specific ``[controller]`` keys beyond kind, rate_hz, gains and command limiting."""
 PULSE_SHAPES = ("parabola", "rectangle", "half-sine", "table")
 
 
@@ -128,6 +133,7 @@ class ControllerSpec:
     saturate: bool = False
     anti_windup: bool = False
     preset: str | None = None
+    options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -358,12 +364,12 @@ def _explicit_pulse(table: dict[str, Any], base: Path) -> Pulse:
 
 
 def _controller(table: Any) -> ControllerSpec:
-    table = _keys(table, "controller", ("kind", "rate_hz", "gains", "saturate", "anti_windup",
-                                        "preset"))
-    kind = table.get("kind")
+    kind = table.get("kind") if isinstance(table, dict) else None
     if kind not in CONTROLLER_KINDS:
         raise StudyError(f"controller.kind: unknown kind {kind!r} (expected one of "
                          f"{', '.join(CONTROLLER_KINDS)})")
+    table = _keys(table, "controller", ("kind", "rate_hz", "gains", "saturate", "anti_windup",
+                                        "preset") + DESIGN_OPTIONS[kind])
     if "rate_hz" not in table:
         raise StudyError("controller.rate_hz: missing (the controller's sample rate [Hz])")
     rate = _number(table["rate_hz"], "controller.rate_hz", positive=True)
@@ -383,8 +389,48 @@ def _controller(table: Any) -> ControllerSpec:
             if not values.get(term, 0.0) > 0.0:
                 raise StudyError(f"controller.gains.{term}: a preset scales a positive "
                                  f"reference {term}")
+    options = MappingProxyType(_design_options(kind, table))
     return ControllerSpec(kind=kind, rate_hz=rate, gains=MappingProxyType(values),
-                          preset=preset, **flags)
+                          preset=preset, options=options, **flags)
+
+
+def _design_options(kind: str, table: dict[str, Any]) -> dict[str, Any]:
+    """Validate the state-feedback designs' keys: LQR weights/integral, placement poles."""
+    out: dict[str, Any] = {}
+    if "discrete" in table:
+        if not isinstance(table["discrete"], bool):
+            raise StudyError(f"controller.discrete: must be true or false "
+                             f"(got {table['discrete']!r})")
+        out["discrete"] = table["discrete"]
+    if "weights" in table:
+        weights = _keys(table["weights"], "controller.weights", ("Q", "R"))
+        out["weights"] = {m: {k: _number(v, f"controller.weights.{m}.{k}", minimum=0.0)
+                              for k, v in _keys(weights[m], f"controller.weights.{m}",
+                                                tuple(weights[m]) if isinstance(
+                                                    weights[m], dict) else ()).items()}
+                          for m in weights}
+    if "integral" in table:
+        integral = table["integral"]
+        if not isinstance(integral, list) or not all(isinstance(v, str) for v in integral):
+            raise StudyError(f"controller.integral: must be a list of output names "
+                             f"(got {integral!r})")
+        out["integral"] = tuple(integral)
+    if kind == "place":
+        if "poles" not in table:
+            raise StudyError("controller.poles: missing (closed-loop poles [1/s]; a complex "
+                             "pole as [re, im], with its conjugate)")
+        poles = table["poles"]
+        if not isinstance(poles, list) or not poles:
+            raise StudyError(f"controller.poles: must be a list (got {poles!r})")
+        values = []
+        for i, p in enumerate(poles):
+            if isinstance(p, list) and len(p) == 2:
+                values.append(complex(_number(p[0], f"controller.poles[{i}][0]"),
+                                      _number(p[1], f"controller.poles[{i}][1]")))
+            else:
+                values.append(complex(_number(p, f"controller.poles[{i}]")))
+        out["poles"] = tuple(values)
+    return out
 
 
 SCENARIO_KEYS = ("t_end", "output_dt", "initial", "shots", "burst", "trigger_jitter",
@@ -583,13 +629,36 @@ def build_plant(study: Study) -> PlantModel:
 
 
 def build_controller(study: Study, model: PlantModel, op: OperatingPoint) -> Controller | None:
-    """The study's controller around ``op`` (``None`` when the study has none)."""
+    """The study's controller around ``op`` (``None`` when the study has none).
+
+    Raises
+    ------
+    StudyError
+        When the design cannot be built, with the design's reason after ``controller:``.
+    """
+    try:
+        return _design(study, model, op)
+    except ControllerError as err:
+        raise StudyError(f"controller: {err}") from None
+
+
+def _design(study: Study, model: PlantModel, op: OperatingPoint) -> Controller | None:
     spec = study.controller
     if spec is None:
         return None
     if spec.kind == "pd":
         return quad_pd(model, op, gains=spec.gains, rate_hz=spec.rate_hz,
                        setpoint=study.scenario.reference, saturate=spec.saturate)
+    opts = spec.options
+    if spec.kind == "lqr":
+        q, r = default_weights(model)
+        weights = opts.get("weights", {})
+        return lqr(model, op, Q=weights.get("Q", q), R=weights.get("R", r),
+                   rate_hz=spec.rate_hz, discrete=opts.get("discrete", True),
+                   integral=opts.get("integral"), saturate=spec.saturate)
+    if spec.kind == "place":
+        return place(model, op, poles=opts["poles"], rate_hz=spec.rate_hz,
+                     discrete=opts.get("discrete", True), saturate=spec.saturate)
     return planar_pid(model, op, gains=controller_gains(study, model), rate_hz=spec.rate_hz,
                       setpoint=study.scenario.reference,
                       settings=PIDSettings(saturate=spec.saturate,

@@ -120,3 +120,44 @@ def test_build_scenario_applies_initial_state_and_launcher(tmp_path):
     assert sc.trigger_jitter == 0.002
     ctrl = build_controller(study, model, op)
     assert ctrl.rate_hz == 500 and ctrl.settings.saturate
+
+
+def test_state_feedback_designs_from_the_study(tmp_path):
+    from recoilctl.ocp.trim import operating_point
+    from recoilctl.study import build_controller, build_plant
+
+    lqr_study = load_study(None, ("controller.gains={}", "controller.kind=lqr",
+                                  'controller.integral=["x"]',
+                                  "controller.weights={Q={theta=3283, x=100, y=100, int_x=10}, "
+                                  "R={F1=0.25, F2=0.25}}"))
+    model = build_plant(lqr_study)
+    op = operating_point(model)
+    ctrl = build_controller(lqr_study, model, op)
+    assert ctrl.kind == "lqr" and [s.name for s in ctrl.internal_states] == ["int_x"]
+    poles = [-50, -50, -12, -12, [-4, 3], [-4, -3], -2, -2.5]
+    place_study = load_study(None, ("controller.gains={}", "controller.kind=place",
+                                    f"controller.poles={poles}"))
+    placed = build_controller(place_study, model, op)
+    achieved = np.sort_complex(np.log(placed.gain_table().extra["closed_loop_poles"]["real"]
+                                      + 1j * np.array(placed.gain_table().extra[
+                                          "closed_loop_poles"]["imag"])) * 250.0)
+    target = np.sort_complex(np.array([-50, -50, -12, -12, -4 + 3j, -4 - 3j, -2, -2.5]))
+    np.testing.assert_allclose(achieved, target, rtol=1e-6, atol=1e-6)
+
+
+@pytest.mark.parametrize("settings, message", [
+    (("controller.gains={}", "controller.kind=place"), "controller.poles: missing"),
+    (("controller.gains={}", "controller.kind=place", "controller.poles=[-5]"),
+     "controller: poles: the plant has 8 states"),
+    (("controller.gains={}", "controller.kind=lqr", "controller.weights={Q={theta=-1}}"),
+     "controller.weights.Q.theta: must be >= 0"),
+    (("controller.kind=lqr",), "controller.gains.kp_theta: unknown key"),
+])
+def test_bad_state_feedback_settings(settings, message):
+    from recoilctl.ocp.trim import operating_point
+    from recoilctl.study import build_controller, build_plant
+
+    with pytest.raises(StudyError, match=re.escape(message)):
+        study = load_study(None, settings)
+        model = build_plant(study)
+        build_controller(study, model, operating_point(model))

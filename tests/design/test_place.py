@@ -1,0 +1,133 @@
+"""Pole placement: achieved poles (continuous and sampled), a scalar closed form, rejections."""
+
+import json
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from recoilctl.design.controller import ControllerError
+from recoilctl.design.place import place
+from recoilctl.linearize.discretize import discretize
+from recoilctl.linearize.linear_model import linearize
+from recoilctl.ocp import planar3dof
+from recoilctl.ocp.model import PlantModel, assemble, parameter_symbols
+from recoilctl.ocp.params import param
+from recoilctl.ocp.signals import Signal
+from recoilctl.ocp.trim import operating_point
+
+RATE_HZ = 250.0
+PLANAR = planar3dof.build()
+PLANAR_OP = operating_point(PLANAR)
+PLANAR_LIN = linearize(PLANAR, PLANAR_OP)
+# Pitch ~8 rad/s, position ~1.5 rad/s and height ~3 rad/s (as the study's PID), motors kept fast.
+POLES = np.array([-6.4 + 4.8j, -6.4 - 4.8j, -1.2 + 0.9j, -1.2 - 0.9j, -2.4, -3.6, -40.0, -45.0])
+
+
+@dataclass(frozen=True)
+class ScalarParams:
+    a: float = param(0.5, "1/s", "open-loop pole", strict=False)
+    b: float = param(2.0, "m/(N*s)", "input gain", strict=False)
+
+
+def scalar_plant(a: float, b: float) -> PlantModel:
+    """x' = a x + b u + d, y = x."""
+    params = ScalarParams(a=a, b=b)
+    p, s = parameter_symbols(params)
+    x, u, d = ca.SX.sym("x", 1), ca.SX.sym("u", 1), ca.SX.sym("d", 1)
+    return assemble("scalar", params, states=(Signal("x", "m", "position"),),
+                    controls=(Signal("u", "N", "input"),),
+                    disturbances=(Signal("d", "m/s", "disturbance rate"),),
+                    outputs=(Signal("x", "m", "position"),), x=x, u=u, d=d, p=p,
+                    xdot=s["a"] * x + s["b"] * u + d, y=x, u_min=np.array([-1e3]),
+                    u_max=np.array([1e3]), u_nominal=np.array([0.0]))
+
+
+def _sorted(p):
+    p = np.asarray(p, dtype=complex)
+    return p[np.lexsort((p.imag, p.real))]
+
+
+def _complex(data):
+    return np.array(data["real"]) + 1j * np.array(data["imag"])
+
+
+def test_continuous_placement_achieves_its_poles_through_the_law():
+    ctrl = place(PLANAR, PLANAR_OP, poles=POLES, rate_hz=RATE_HZ, discrete=False)
+    achieved = np.linalg.eigvals(PLANAR_LIN.A - PLANAR_LIN.B @ ctrl.K)
+    np.testing.assert_allclose(_sorted(achieved), _sorted(POLES), rtol=1e-8)
+    closed = linearize(PLANAR, PLANAR_OP, controller=ctrl)
+    np.testing.assert_allclose(closed.poles(), _sorted(POLES), rtol=1e-8)
+    np.testing.assert_allclose(_complex(ctrl.extra["closed_loop_poles"]), _sorted(POLES),
+                               rtol=1e-8)
+
+
+def test_discrete_placement_achieves_the_mapped_poles():
+    ctrl = place(PLANAR, PLANAR_OP, poles=POLES, rate_hz=RATE_HZ)
+    disc = discretize(PLANAR_LIN, 1.0 / RATE_HZ)
+    target = _sorted(np.exp(POLES / RATE_HZ))
+    np.testing.assert_allclose(_sorted(np.linalg.eigvals(disc.Ad - disc.Bd @ ctrl.K)), target,
+                               rtol=1e-8)
+    np.testing.assert_allclose(_complex(ctrl.extra["target_poles"]), target, rtol=1e-12)
+    np.testing.assert_allclose(_complex(ctrl.extra["poles"]), _sorted(POLES), rtol=0)
+
+
+@pytest.mark.filterwarnings("ignore:Convergence was not reached")
+def test_sensitivity_measures_are_reported():
+    ctrl = place(PLANAR, PLANAR_OP, poles=POLES, rate_hz=RATE_HZ)
+    table = ctrl.gain_table()
+    assert table.design == "place" and ctrl.kind == "place"
+    np.testing.assert_allclose(table.extra["gain_norm"], np.linalg.norm(ctrl.K, 2), rtol=1e-12)
+    assert table.extra["eigenvector_condition"] >= 1.0 and table.extra["pole_error"] < 1e-8
+    assert len(table.gains) == 2 * 8
+    json.dumps(table.as_dict(), allow_nan=False)
+    # Clustering the poles makes the eigenvectors nearly parallel: a worse-conditioned gain.
+    clustered = place(PLANAR, PLANAR_OP, poles=[-3.0, -3.01, -3.02, -3.03, -3.04, -3.05,
+                                                -40.0, -45.0], rate_hz=RATE_HZ)
+    assert clustered.extra["eigenvector_condition"] > table.extra["eigenvector_condition"]
+    # Bauer-Fike: round-off in the loop moves the poles by about eps * kappa(V).
+    assert clustered.extra["pole_error"] < 1e3 * np.finfo(float).eps * clustered.extra[
+        "eigenvector_condition"]
+
+
+@pytest.mark.parametrize("a, b, pole", [(0.5, 2.0, -3.0), (-1.0, 0.5, -0.2), (2.0, -1.0, -4.0)])
+def test_scalar_placement_matches_the_closed_form(a, b, pole):
+    """a - b K = p gives K = (a - p) / b; sampled, ad - bd K = e^(p T)."""
+    model = scalar_plant(a, b)
+    op = operating_point(model)
+    cont = place(model, op, poles=[pole], rate_hz=RATE_HZ, discrete=False)
+    np.testing.assert_allclose(cont.K, [[(a - pole) / b]], rtol=1e-12)
+    disc = place(model, op, poles=[pole], rate_hz=RATE_HZ)
+    dt = 1.0 / RATE_HZ
+    bd = b * np.expm1(a * dt) / a
+    np.testing.assert_allclose(disc.K, [[(np.exp(a * dt) - np.exp(pole * dt)) / bd]],
+                               rtol=1e-10)
+    assert disc.extra["eigenvector_condition"] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("poles, match", [
+    (POLES[:-1], "8 poles are needed"),
+    (np.append(POLES, -50.0), "8 poles are needed"),
+    (np.array([-1 + 1j, -1 + 1j, -2, -3, -4, -5, -40, -45]), "conjugate pairs"),
+    (np.array([-1 + 1j, -2, -3, -4, -5, -6, -40, -45]), "conjugate pairs"),
+    (np.array([-2.0, -2.0, -2.0, -3, -4, -5, -40, -45]), "cannot place"),
+    (np.array([-1, -2, -3, -4, -5, -6, -7, np.nan]), "finite"),
+    ("fast", "poles must be numbers"),
+])
+def test_rejects_bad_pole_sets(poles, match):
+    with pytest.raises(ControllerError, match=match):
+        place(PLANAR, PLANAR_OP, poles=poles, rate_hz=RATE_HZ)
+
+
+@pytest.mark.parametrize("a", [0.5, -0.5])
+@pytest.mark.parametrize("discrete", [True, False])
+def test_rejects_an_uncontrollable_pair_even_if_stable(a, discrete):
+    model = scalar_plant(a, 0.0)
+    with pytest.raises(ControllerError, match="not controllable.*involving x"):
+        place(model, operating_point(model), poles=[-2.0], rate_hz=RATE_HZ, discrete=discrete)
+
+
+def test_rejects_a_bad_rate():
+    with pytest.raises(ControllerError, match="rate_hz"):
+        place(PLANAR, PLANAR_OP, poles=POLES, rate_hz=-1.0)
