@@ -31,6 +31,7 @@ from recoilctl.ocp.recoil import RecoilError
 from recoilctl.ocp.trim import OperatingPoint, TrimError, operating_point
 from recoilctl.study import (Study, StudyError, build_controller, build_judging, build_plant,
                              build_scenario, load_study)
+from recoilctl.validate import bench_tuning
 from recoilctl.validate.evaluate import evaluate
 from recoilctl.validate.reproduction import Burst, chapter5, fig314, render
 
@@ -310,6 +311,27 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    study = load_study(args.study, tuple(args.set))
+    if args.what == "tune":
+        if study.controller is None or study.controller.kind != "pid":
+            raise StudyError("controller.kind: the tuning benchmark sweeps a planar pid")
+        model = build_plant(study)
+        result = bench_tuning.run(model, operating_point(model),
+                                  base_gains=study.controller.gains, grid=args.grid)
+        if args.json:
+            print(json.dumps(result, allow_nan=False))
+        else:
+            print(f"analogy sweep, {result['grid']} x {result['grid']} grid on {model.name}: "
+                  f"{result['seconds']:.3f} s median of {result['repeats']} "
+                  f"({result['microseconds_per_point']:.1f} us per point)")
+            print(f"point by point (linearize + transfer function + fits): "
+                  f"{result['baseline_microseconds_per_point']:.0f} us per point, "
+                  f"{result['baseline_seconds_estimate']:.1f} s for the grid; "
+                  f"ratio {result['speedup']:.0f}x")
+    return 0
+
+
 def _add_study_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("study", nargs="?", help="study TOML file (default: built-in study)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -334,6 +356,11 @@ def build_parser() -> argparse.ArgumentParser:
     tun = verbs.add_parser("tune", help="spring-mass-damper analogy tuning (thesis §3.2)")
     _add_study_arguments(tun)
     tun.set_defaults(run=_cmd_tune)
+    ben = verbs.add_parser("bench", help="benchmarks that print measured figures and ratios")
+    ben.add_argument("what", choices=("tune",), help="what to benchmark")
+    _add_study_arguments(ben)
+    ben.add_argument("--grid", type=int, default=100, help="points per gain axis (tune)")
+    ben.set_defaults(run=_cmd_bench)
     rep = verbs.add_parser("reproduce", help="the thesis's chapter 3 and 5 tables in "
                            "simulation, as Markdown")
     rep.add_argument("study", nargs="?", help="study TOML file (default: built-in study)")

@@ -168,3 +168,11 @@ def test_tune_rejects_a_study_without_pid(capsys, tmp_path):
 def test_bad_tuning_settings(capsys, setting, message):
     status, _, err = run(capsys, "tune", "--set", setting)
     assert status == 2 and message in err
+
+
+def test_bench_tune_reports_timings_and_the_ratio(capsys):
+    status, out, _ = run(capsys, "bench", "tune", "--json", "--grid", "10")
+    assert status == 0
+    doc = json.loads(out)
+    assert doc["points"] == 100 and doc["seconds"] > 0
+    assert doc["speedup"] == pytest.approx(doc["baseline_seconds_estimate"] / doc["seconds"])
