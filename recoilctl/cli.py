@@ -311,6 +311,47 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def design_report(study: Study) -> dict[str, Any]:
+    """The ``design`` verb's result: the gain table of the study's design."""
+    if study.controller is None:
+        raise StudyError("controller: missing section [controller] (design needs rate_hz)")
+    model = build_plant(study)
+    op = operating_point(model)
+    controller = build_controller(study, model, op)
+    table = controller.gain_table().as_dict()
+    if hasattr(controller, "law"):
+        table["continuous_closed_loop_poles"] = [[float(p.real), float(p.imag)] for p in
+                                      linearize(model, op, controller=controller).poles()]
+    return {"plant": model.name, "study": study.source, **table}
+
+
+def _print_design(report: dict[str, Any]) -> None:
+    print(f"{report['design']} for {report['plant']} at {report['rate_hz']:g} Hz "
+          f"(study: {report['study']})")
+    width = max(len(g["name"]) for g in report["gains"]) if report["gains"] else 4
+    for g in report["gains"]:
+        print(f"  {g['name']:<{width}} = {g['value']:>12.6g} {g['unit']:<14} "
+              f"({g['multiplies']})")
+    if "continuous_closed_loop_poles" in report:
+        print("closed-loop poles of the continuous law [1/s]: " + ", ".join(
+            f"{re:.4g}{im:+.4g}j" if im else f"{re:.4g}" for re, im in
+            report["continuous_closed_loop_poles"]))
+
+
+def _cmd_design(args: argparse.Namespace) -> int:
+    # --method switches the design before the study is validated, so that the chosen
+    # method's own keys (--set controller.poles=...) are accepted; gains belong to pid/pd.
+    switch = () if args.method is None else (f"controller.kind={args.method}",)
+    if args.method in ("lqr", "place"):
+        switch += ("controller.gains={}",)
+    report = design_report(load_study(args.study, switch + tuple(args.set)))
+    if args.json:
+        print(json.dumps(report, allow_nan=False))
+    else:
+        _print_design(report)
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     study = load_study(args.study, tuple(args.set))
     if args.what == "tune":
@@ -356,6 +397,11 @@ def build_parser() -> argparse.ArgumentParser:
     tun = verbs.add_parser("tune", help="spring-mass-damper analogy tuning (thesis §3.2)")
     _add_study_arguments(tun)
     tun.set_defaults(run=_cmd_tune)
+    des = verbs.add_parser("design", help="a controller design and its gain table")
+    _add_study_arguments(des)
+    des.add_argument("--method", choices=("pid", "pd", "lqr", "place"),
+                     help="design method (default: the study's controller.kind)")
+    des.set_defaults(run=_cmd_design)
     ben = verbs.add_parser("bench", help="benchmarks that print measured figures and ratios")
     ben.add_argument("what", choices=("tune",), help="what to benchmark")
     _add_study_arguments(ben)

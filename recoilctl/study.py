@@ -657,6 +657,8 @@ def _design(study: Study, model: PlantModel, op: OperatingPoint) -> Controller |
                    rate_hz=spec.rate_hz, discrete=opts.get("discrete", True),
                    integral=opts.get("integral"), saturate=spec.saturate)
     if spec.kind == "place":
+        if "poles" not in opts:
+            raise StudyError("controller.poles: missing (closed-loop poles [1/s] to place)")
         return place(model, op, poles=opts["poles"], rate_hz=spec.rate_hz,
                      discrete=opts.get("discrete", True), saturate=spec.saturate)
     return planar_pid(model, op, gains=controller_gains(study, model), rate_hz=spec.rate_hz,

@@ -176,3 +176,24 @@ def test_bench_tune_reports_timings_and_the_ratio(capsys):
     doc = json.loads(out)
     assert doc["points"] == 100 and doc["seconds"] > 0
     assert doc["speedup"] == pytest.approx(doc["baseline_seconds_estimate"] / doc["seconds"])
+
+
+@pytest.mark.parametrize("method, n_gains", [(None, 9), ("lqr", 16)])
+def test_design_prints_the_gain_table(capsys, method, n_gains):
+    argv = ["design", "--json"] + (["--method", method] if method else [])
+    status, out, _ = run(capsys, *argv)
+    assert status == 0
+    doc = json.loads(out)
+    assert len(doc["gains"]) == n_gains
+    assert all({"name", "value", "unit", "multiplies"} <= set(g) for g in doc["gains"])
+    assert doc["operating_point"]["u"]["F1"] == pytest.approx(2.18 * 9.81 / 2)
+
+
+def test_design_place_takes_the_methods_own_keys(capsys):
+    poles = "[-50,-50,-12,-12,[-4,3],[-4,-3],-2,-2.5]"
+    status, out, _ = run(capsys, "design", "--json", "--method", "place",
+                         "--set", f"controller.poles={poles}")
+    assert status == 0
+    assert json.loads(out)["design"] == "place"
+    status, _, err = run(capsys, "design", "--method", "place")
+    assert status == 2 and "controller.poles: missing" in err
