@@ -584,18 +584,21 @@ def to_header(design: Controller | GainTable, *, study_params: Mapping[str, Any]
 
 # --- files -------------------------------------------------------------------------------
 
-def write_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` through a temporary file in the same folder.
+def write_atomic(path: str | Path, data: str | bytes) -> Path:
+    """Write ``data`` (text as UTF-8) to ``path`` through a temporary file in the same folder.
 
-    The temporary file is flushed to disk and then moved over ``path`` with
-    :func:`os.replace`; on any failure it is removed and ``path`` is left as it was.
+    The folder is created if needed. The temporary file is flushed to disk and then moved over
+    ``path`` with :func:`os.replace`; on any failure it is removed and ``path`` is left as it
+    was. Every writer of the project (exports, run records, reports) goes through this.
     """
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     mode = path.stat().st_mode & 0o777 if path.exists() else 0o644
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    raw = data.encode("utf-8") if isinstance(data, str) else data
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
-            handle.write(text)
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(raw)
             handle.flush()
             os.fsync(handle.fileno())
         os.chmod(tmp, mode)

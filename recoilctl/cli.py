@@ -7,14 +7,15 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib.metadata
 import json
 import os
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
+from tqdm import tqdm
 
 from recoilctl import __version__
 from recoilctl.design.controller import ControllerError
@@ -29,8 +30,14 @@ from recoilctl.ocp import rig2d
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.recoil import RecoilError
 from recoilctl.ocp.trim import OperatingPoint, TrimError, operating_point
-from recoilctl.study import (Study, StudyError, build_controller, build_judging, build_plant,
-                             build_scenario, load_study)
+from recoilctl.design.export import c_identifier, export_all, write_atomic
+from recoilctl.design.gains import Gain, GainTable
+from recoilctl.ocp.limit import physical_limit
+from recoilctl.study import (DEFAULT_RATE_HZ, Study, StudyError, build_controller,
+                             build_judging, build_plant, build_scenario, design_candidates,
+                             export_params, load_study, study_as_dict)
+from recoilctl.validate.report import write_report
+from recoilctl.validate.run import JITTERS_MS, RunScenarios, validate_designs, verdict
 from recoilctl.validate import bench_tuning
 from recoilctl.validate.evaluate import evaluate
 from recoilctl.validate.reproduction import Burst, chapter5, fig314, render
@@ -71,7 +78,10 @@ def linearize_report(study: Study) -> dict[str, Any]:
             "minimal": {"num": list(entry.minimal.num), "den": list(entry.minimal.den)},
         }
         try:
-            item["second_order"] = second_order(entry).as_dict()
+            fits = second_order(entry)
+            item["second_order"] = fits.as_dict()
+            dom = fits.dominant
+            item["dominant"] = {"gain": dom.gain, "wn": dom.wn, "zeta": dom.zeta, "wd": dom.wd}
         except FitError as err:
             item["second_order"], item["second_order_note"] = None, str(err)
         entries.append(item)
@@ -143,7 +153,8 @@ def simulate_report(study: Study) -> dict[str, Any]:
     controller = build_controller(study, model, op)
     if controller is None:
         raise StudyError("controller: missing section [controller] (simulate needs a design)")
-    require_stable(linearize(model, op, controller=controller))
+    if hasattr(controller, "law"):  # a closed-form law; an MPC is judged by simulation
+        require_stable(linearize(model, op, controller=controller))
     direction = getattr(study.plant.params, "launcher_direction", None)
     result = evaluate(model, controller, build_scenario(study, model, op), trim_u=op.u,
                       judging=build_judging(study), launcher_direction=direction)
@@ -241,15 +252,6 @@ def reproduction_page(study: Study) -> str:
                   rate_hz=rate)
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename (no half files)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile("w", encoding="utf-8", dir=path.parent, delete=False,
-                                     prefix=f".{path.name}.", suffix=".tmp") as tmp:
-        tmp.write(text)
-    os.replace(tmp.name, path)
-
-
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     page = reproduction_page(load_study(args.study, tuple(args.set)))
     if args.out:
@@ -342,13 +344,227 @@ def _cmd_design(args: argparse.Namespace) -> int:
     # --method switches the design before the study is validated, so that the chosen
     # method's own keys (--set controller.poles=...) are accepted; gains belong to pid/pd.
     switch = () if args.method is None else (f"controller.kind={args.method}",)
-    if args.method in ("lqr", "place"):
+    if args.method in ("lqr", "place", "mpc"):
         switch += ("controller.gains={}",)
     report = design_report(load_study(args.study, switch + tuple(args.set)))
     if args.json:
         print(json.dumps(report, allow_nan=False))
     else:
         _print_design(report)
+    return 0
+
+
+QUICK = {"after_shot_s": 1.0, "burst_count": 3, "jitters_ms": (0.0, 5.0), "tuning_grid": 12}
+"""The reduced scenario of ``run --quick`` (used by the tests to stay within CI time)."""
+RUN_BURST = {"count": 10, "interval": 1.0}
+"""Burst of a study that gives none: ten shots a second apart from its first shot."""
+OCP_AFTER_SHOT_S = 0.35
+
+
+def _versions() -> dict[str, str]:
+    out = {"recoilctl": __version__, "python": sys.version.split()[0]}
+    for name in ("casadi", "control", "osqp", "cvxpy", "numpy", "scipy"):
+        out[name] = importlib.metadata.version(name)
+    return out
+
+
+def _run_scenarios(study: Study, model: PlantModel, op: OperatingPoint, quick: bool
+                   ) -> RunScenarios:
+    spec = study.scenario
+    if not spec.shots:
+        raise StudyError("scenario.shots: run needs at least one shot")
+    first = spec.shots[0]
+    base = build_scenario(study, model, op)
+    t_single = first + QUICK["after_shot_s"] if quick else spec.t_end
+    single = dataclasses.replace(base, shots=(first,), trigger_jitter=0.0,
+                                 t_end=max(t_single, first + 0.01))
+    if spec.burst is not None and not quick:
+        shots, interval = spec.shots, spec.burst["interval"]
+    else:
+        count = QUICK["burst_count"] if quick else RUN_BURST["count"]
+        interval = spec.burst["interval"] if spec.burst else RUN_BURST["interval"]
+        shots = tuple(first + k * interval for k in range(count))
+    burst = dataclasses.replace(base, shots=shots, t_end=shots[-1] + interval)
+    return RunScenarios(single=single, burst=burst,
+                        jitters_ms=QUICK["jitters_ms"] if quick else JITTERS_MS)
+
+
+def _ocp(study: Study, model: PlantModel, op: OperatingPoint, scenario) -> dict[str, Any]:
+    shot = scenario.shots[0]
+    sol = physical_limit(model, op, pulse=study.launcher.pulse,
+                         recoil_input=scenario.recoil_input, shots=(shot,),
+                         t_end=shot + OCP_AFTER_SHOT_S,
+                         rate_hz=study.controller.rate_hz if study.controller
+                         else DEFAULT_RATE_HZ)
+    theta = np.degrees(sol.x[:, model.state_index("theta")])
+    return {"status": sol.status, "success": sol.success,
+            "peak_deviation_deg": sol.peak_deviation_deg, "exit_error_deg": sol.exit_error_deg,
+            "peak_position_excursion_m": sol.peak_position_excursion_m,
+            "lead_time_s": sol.lead_time_s(), "solve_time_s": sol.solve_time_s,
+            "t": sol.t.tolist(), "theta_deg": theta.tolist()}
+
+
+def run_job(study: Study, out: Path, *, quick: bool = False, quiet: bool = True
+            ) -> tuple[dict[str, Any], int]:
+    """The main job; writes ``out`` and returns the results and the exit status."""
+    stages = ["linearise", "tune", "designs", "limit", "write"]
+    bar = tqdm(total=len(stages), disable=quiet, file=sys.stderr, unit="stage")
+    model = build_plant(study)
+    op = operating_point(model)
+    bar.set_description("linearise")
+    results: dict[str, Any] = {"study": study_as_dict(study), "versions": _versions(),
+                               "quick": quick, "linear": linearize_report(study)}
+    bar.update()
+    bar.set_description("analogy tuning")
+    tuned = None
+    if study.controller is not None and study.controller.kind == "pid":
+        if quick:
+            study_t = dataclasses.replace(study, tuning=dataclasses.replace(
+                study.tuning, grid=QUICK["tuning_grid"]))
+        else:
+            study_t = study
+        tuning = _tuning_of(study_t, model, op)
+        tuned = dict(tuning.gains)
+        results["tuning"] = tuning.as_dict()
+    bar.update()
+    scenarios = _run_scenarios(study, model, op, quick)
+    designs = design_candidates(study, model, op, tuned=tuned)
+    direction = getattr(study.plant.params, "launcher_direction", None)
+    entries, singles = validate_designs(
+        model, op, designs, scenarios, build_judging(study), launcher_direction=direction,
+        progress=None if quiet else (lambda name: bar.set_description(f"design {name}")))
+    results["designs"] = entries
+    bar.update()
+    bar.set_description("physical limit")
+    try:
+        results["ocp"] = _ocp(study, model, op, scenarios.single)
+    except Exception as err:  # noqa: BLE001 -- the yardstick failing must not lose the run
+        results["ocp"] = {"status": "failed", "error": f"{type(err).__name__}: {err}"}
+    limit = results["ocp"].get("peak_deviation_deg")
+    for entry in entries.values():
+        peak = entry.get("single", {}).get("metrics", {}).get("peak_deviation_deg")
+        entry["ocp_gap"] = peak / limit if peak is not None and limit else None
+    results["verdict"] = verdict(entries)
+    bar.update()
+    bar.set_description("write")
+    _write_run(out, study, results, singles)
+    bar.update()
+    bar.close()
+    failed = [n for n, e in entries.items() if e["status"] == "failed"]
+    return results, (1 if failed else 0)
+
+
+def _write_run(out: Path, study: Study, results: dict[str, Any],
+               singles: dict[str, Any]) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    params = export_params(study)
+    for name, entry in results["designs"].items():
+        if "gain_table" in entry:
+            export_all(GainTable(**{k: entry["gain_table"][k] for k in (
+                "design", "rate_hz", "operating_point", "extra")},
+                gains=tuple(Gain(**g) for g in entry["gain_table"]["gains"])),
+                out / "gains", name=name, study_params=params, prefix=f"{c_identifier(name)}_")
+    for name, ev in singles.items():
+        write_atomic(out / "trajectories" / f"{name}.csv", ev.trajectory.to_csv())
+    write_atomic(out / "study.json", json.dumps(results["study"], indent=1, allow_nan=False))
+    write_atomic(out / "versions.json", json.dumps(results["versions"], indent=1))
+    write_atomic(out / "metrics.json", json.dumps(
+        {"designs": {n: {"status": e["status"], "error": e["error"],
+                         **(e.get("single", {}).get("metrics") or {}),
+                         "ocp_gap": e.get("ocp_gap")}
+                     for n, e in results["designs"].items()},
+         "ocp": {k: v for k, v in results["ocp"].items() if k not in ("t", "theta_deg")}},
+        indent=1, allow_nan=False))
+    write_atomic(out / "results.json", json.dumps(results, allow_nan=False))
+    write_report(results, out)
+
+
+def _print_run(results: dict[str, Any], out: Path) -> None:
+    print(f"{'design':<18} {'status':<9} {'exit [deg]':>10} {'peak [deg]':>10} "
+          f"{'recovery [s]':>12} {'pos exc [m]':>11} {'gap to limit':>12}")
+    for name, e in results["designs"].items():
+        m = e.get("single", {}).get("metrics", {})
+        print(f"{name:<18} {e['status']:<9} {_fmt(m.get('exit_error_deg'), '10.4f')} "
+              f"{_fmt(m.get('peak_deviation_deg'), '10.3f')} "
+              f"{_fmt(m.get('recovery_time_s'), '12.3f')} "
+              f"{_fmt(m.get('peak_position_excursion_m'), '11.4f')} "
+              f"{_fmt(e.get('ocp_gap'), '12.2f')}")
+        if e["error"]:
+            print(f"  {e['error']}")
+    ocp = results["ocp"]
+    print(f"physical limit (OCP): {_fmt(ocp.get('peak_deviation_deg'), '.3f')} deg peak "
+          f"deviation ({ocp['status']})")
+    print(results["verdict"]["text"])
+    print(f"report: {out / 'report.html'} (and report.md, metrics.json, gains/)")
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    study = load_study(args.study, tuple(args.set))
+    out = Path(args.out)
+    quiet = args.quiet or not sys.stderr.isatty()
+    results, status = run_job(study, out, quick=args.quick, quiet=quiet)
+    if args.json:
+        print(json.dumps({"out": str(out), "metrics": json.loads(
+            (out / "metrics.json").read_text()), "verdict": results["verdict"]}))
+    else:
+        _print_run(results, out)
+    return status
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    path = Path(args.run_dir) / "results.json"
+    try:
+        results = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise StudyError(f"{path}: cannot read the run's results ({err})") from None
+    written = write_report(results, Path(args.run_dir))
+    print(f"report: {Path(args.run_dir) / 'report.html'} ({len(written)} files)")
+    return 0
+
+
+def _load_metrics(run_dir: str) -> dict[str, Any]:
+    path = Path(run_dir) / "metrics.json"
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise StudyError(f"{path}: cannot read the run's metrics ({err})") from None
+
+
+def compare_runs(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
+    """What changed between two runs' metrics: designs added/removed, changed numbers."""
+    da, db = a["designs"], b["designs"]
+    changed = {}
+    for name in sorted(set(da) & set(db)):
+        diffs = {}
+        for key in sorted(set(da[name]) | set(db[name])):
+            va, vb = da[name].get(key), db[name].get(key)
+            if isinstance(va, (int, float)) and isinstance(vb, (int, float)) \
+                    and not isinstance(va, bool):
+                if va != vb:
+                    diffs[key] = {"a": va, "b": vb, "change": vb - va}
+            elif va != vb and not isinstance(va, (dict, list)):
+                diffs[key] = {"a": va, "b": vb}
+        if diffs:
+            changed[name] = diffs
+    return {"added": sorted(set(db) - set(da)), "removed": sorted(set(da) - set(db)),
+            "changed": changed}
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    diff = compare_runs(_load_metrics(args.run_a), _load_metrics(args.run_b))
+    if args.json:
+        print(json.dumps(diff, allow_nan=False))
+        return 0
+    for key in ("added", "removed"):
+        if diff[key]:
+            print(f"{key}: {', '.join(diff[key])}")
+    for name, diffs in diff["changed"].items():
+        print(name)
+        for key, d in diffs.items():
+            change = f" ({d['change']:+.4g})" if "change" in d else ""
+            print(f"  {key}: {d['a']} -> {d['b']}{change}")
+    if not any(diff.values()):
+        print("no differences")
     return 0
 
 
@@ -397,9 +613,26 @@ def build_parser() -> argparse.ArgumentParser:
     tun = verbs.add_parser("tune", help="spring-mass-damper analogy tuning (thesis §3.2)")
     _add_study_arguments(tun)
     tun.set_defaults(run=_cmd_tune)
+    run = verbs.add_parser("run", help="the whole pipeline: designs, validation, exports, "
+                           "report")
+    _add_study_arguments(run)
+    run.add_argument("--out", default="recoilctl-run", metavar="DIR",
+                     help="output folder (default: ./recoilctl-run)")
+    run.add_argument("--quick", action="store_true", help="reduced scenarios (shorter runs, "
+                     "3-shot burst, jitter 0 and 5 ms, 12 x 12 tuning grid)")
+    run.add_argument("--quiet", action="store_true", help="no progress display")
+    run.set_defaults(run=_cmd_run)
+    rpt = verbs.add_parser("report", help="rebuild a run's report from its saved results")
+    rpt.add_argument("run_dir", metavar="RUN_DIR")
+    rpt.set_defaults(run=_cmd_report)
+    cmp_ = verbs.add_parser("compare", help="what changed between two runs")
+    cmp_.add_argument("run_a", metavar="RUN_A")
+    cmp_.add_argument("run_b", metavar="RUN_B")
+    cmp_.add_argument("--json", action="store_true", help="print one JSON object")
+    cmp_.set_defaults(run=_cmd_compare)
     des = verbs.add_parser("design", help="a controller design and its gain table")
     _add_study_arguments(des)
-    des.add_argument("--method", choices=("pid", "pd", "lqr", "place"),
+    des.add_argument("--method", choices=("pid", "pd", "lqr", "place", "mpc"),
                      help="design method (default: the study's controller.kind)")
     des.set_defaults(run=_cmd_design)
     ben = verbs.add_parser("bench", help="benchmarks that print measured figures and ratios")

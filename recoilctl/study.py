@@ -13,7 +13,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -21,6 +21,7 @@ from recoilctl.design.controller import Controller, ControllerError
 from recoilctl.design.pd import GAIN_NAMES as PD_GAIN_NAMES
 from recoilctl.design.lqr import default_weights, lqr
 from recoilctl.design.pd import quad_pd
+from recoilctl.design.mpc import mpc
 from recoilctl.design.place import place
 from recoilctl.design.pid import GAIN_NAMES, PIDSettings, planar_pid
 from recoilctl.design.presets import PRESETS as THESIS_PRESETS
@@ -73,9 +74,10 @@ output_dt = 0.001
 shots = [0.5]
 """
 
-CONTROLLER_KINDS = {"pid": GAIN_NAMES, "pd": PD_GAIN_NAMES, "lqr": (), "place": ()}
+CONTROLLER_KINDS = {"pid": GAIN_NAMES, "pd": PD_GAIN_NAMES, "lqr": (), "place": (),
+                    "mpc": ()}
 DESIGN_OPTIONS = {"pid": (), "pd": (), "lqr": ("weights", "integral", "discrete"),
-                  "place": ("poles", "discrete")}
+                  "place": ("poles", "discrete"), "mpc": ("horizon", "preview")}
 """Design-specific ``[controller]`` keys beyond kind, rate_hz, gains and command limiting."""
 PULSE_SHAPES = ("parabola", "rectangle", "half-sine", "table")
 
@@ -415,6 +417,17 @@ def _design_options(kind: str, table: dict[str, Any]) -> dict[str, Any]:
             raise StudyError(f"controller.integral: must be a list of output names "
                              f"(got {integral!r})")
         out["integral"] = tuple(integral)
+    if "horizon" in table:
+        horizon = table["horizon"]
+        if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
+            raise StudyError(f"controller.horizon: must be a positive integer of samples "
+                             f"(got {horizon!r})")
+        out["horizon"] = horizon
+    if "preview" in table:
+        if not isinstance(table["preview"], bool):
+            raise StudyError(f"controller.preview: must be true or false "
+                             f"(got {table['preview']!r})")
+        out["preview"] = table["preview"]
     if kind == "place":
         if "poles" not in table:
             raise StudyError("controller.poles: missing (closed-loop poles [1/s]; a complex "
@@ -656,6 +669,12 @@ def _design(study: Study, model: PlantModel, op: OperatingPoint) -> Controller |
         return lqr(model, op, Q=weights.get("Q", q), R=weights.get("R", r),
                    rate_hz=spec.rate_hz, discrete=opts.get("discrete", True),
                    integral=opts.get("integral"), saturate=spec.saturate)
+    if spec.kind == "mpc":
+        return mpc(model, op, rate_hz=spec.rate_hz,
+                   horizon=opts.get("horizon", MPC_HORIZON.get(model.name, 60)),
+                   shots=study.scenario.shots, pulse=study.launcher.pulse,
+                   recoil_input=recoil_input(model, offset=study.launcher.offset),
+                   preview=opts.get("preview", True), jitter=study.scenario.trigger_jitter)
     if spec.kind == "place":
         if "poles" not in opts:
             raise StudyError("controller.poles: missing (closed-loop poles [1/s] to place)")
@@ -700,3 +719,102 @@ def build_judging(study: Study) -> Judging:
     return Judging(tol_deg=spec.recovery_tol_deg, tol_rate_deg_s=spec.recovery_tol_rate_deg_s,
                    dispersion_deg=study.launcher.dispersion_deg,
                    target_distance=spec.target_distance, seed=spec.seed)
+
+
+def study_as_dict(study: Study) -> dict[str, Any]:
+    """The study as resolved (every default filled in), as plain JSON-ready data."""
+    def plain(value: Any) -> Any:
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        if isinstance(value, Mapping):
+            return {str(k): plain(v) for k, v in value.items()}
+        if isinstance(value, (tuple, list)):
+            return [plain(v) for v in value]
+        if isinstance(value, complex):
+            return [value.real, value.imag]
+        return value
+
+    out = plain(study)
+    out["launcher"]["pulse"] = {"shape": study.launcher.pulse.shape,
+                                "impulse": study.launcher.pulse.impulse,
+                                "duration": study.launcher.pulse.duration,
+                                "times": list(study.launcher.pulse.times),
+                                "forces": list(study.launcher.pulse.forces)}
+    return out
+
+
+def export_params(study: Study) -> dict[str, Any]:
+    """What a gain table records of its study: plant, parameters and launcher."""
+    resolved = study_as_dict(study)
+    launcher = resolved["launcher"]
+    return {"plant": study.plant.model, "params": resolved["plant"]["params"],
+            "launcher": {"preset": launcher["preset"], "shape": launcher["pulse"]["shape"],
+                         "impulse": launcher["pulse"]["impulse"],
+                         "duration": launcher["pulse"]["duration"],
+                         "offset": launcher["offset"], "position": launcher["position"],
+                         "direction": launcher["direction"]}}
+
+
+DEFAULT_RATE_HZ = 250.0
+MPC_HORIZON = {"planar3dof": 60, "quad3d": 40}
+"""MPC horizon [samples] per plant: 0.24 s at 250 Hz covers motor lag and pre-spin."""
+PLACE_MIN_ZETA = 0.7
+
+
+def _place_poles_from(lqr_ctrl: Controller, rate_hz: float) -> list[complex]:
+    """Placement target: the LQR's closed-loop poles with every pair damped to zeta >= 0.7."""
+    extra = lqr_ctrl.gain_table().extra
+    z = np.array(extra["closed_loop_poles"]["real"]) + 1j * np.array(
+        extra["closed_loop_poles"]["imag"])
+    poles = []
+    for p in np.log(z) * rate_hz:
+        if abs(p.imag) > 1e-9:
+            wn = abs(p)
+            zeta = max(-p.real / wn, PLACE_MIN_ZETA)
+            p = complex(-zeta * wn, np.sign(p.imag) * wn * np.sqrt(1 - zeta ** 2))
+        poles.append(p if abs(p.imag) > 1e-9 else complex(p.real, 0.0))
+    return poles
+
+
+def design_candidates(study: Study, model: PlantModel, op: OperatingPoint, *,
+                      tuned: dict[str, float] | None
+                      ) -> dict[str, Callable[[tuple[float, ...], float], Controller]]:
+    """Every design the main job compares, as factories of (shot times [s], jitter [s]).
+
+    The study's own controller, and for planar models the analogy-tuned PID and the thesis's
+    six Fig. 5.6 configurations scaled from it; then LQR (Bryson weights), pole placement
+    (the LQR's poles, pairs damped to zeta >= 0.7), and the MPC with and without preview of
+    the known shots. A factory that fails fails alone.
+    """
+    rate = study.controller.rate_hz if study.controller else DEFAULT_RATE_HZ
+    pulse = study.launcher.pulse
+    b = recoil_input(model, offset=study.launcher.offset)
+    horizon = MPC_HORIZON.get(model.name, 60)
+    designs: dict[str, Callable[[tuple[float, ...], float], Controller]] = {}
+    if study.controller is not None:
+        designs[f"study-{study.controller.kind}"] = (
+            lambda shots, jitter: build_controller(study, model, op))
+    planar = model.name != "quad3d"
+    if planar and tuned is not None:
+        designs["pid-tuned"] = lambda shots, jitter: planar_pid(model, op, gains=tuned,
+                                                                rate_hz=rate)
+        params = model.params
+        reference = reference_gains(tuned["kp_theta"], tuned["kd_theta"],
+                                    inertia=getattr(params, "I", None) or params.I1,
+                                    g=params.g)
+        reference.update({k: v for k, v in tuned.items() if k.endswith("_y")})
+        for config in THESIS_PRESETS:
+            designs[config] = (lambda shots, jitter, c=config: planar_pid(
+                model, op, gains=preset_gains(c, reference), rate_hz=rate))
+    q, r = default_weights(model)
+    designs["lqr"] = lambda shots, jitter: lqr(model, op, Q=q, R=r, rate_hz=rate)
+    designs["place"] = lambda shots, jitter: place(
+        model, op, rate_hz=rate, poles=_place_poles_from(lqr(model, op, Q=q, R=r,
+                                                             rate_hz=rate), rate))
+    designs["mpc"] = lambda shots, jitter: mpc(
+        model, op, rate_hz=rate, horizon=horizon, shots=shots, pulse=pulse, recoil_input=b,
+        preview=True, jitter=jitter)
+    designs["mpc-no-preview"] = lambda shots, jitter: mpc(
+        model, op, rate_hz=rate, horizon=horizon, shots=shots, pulse=pulse, recoil_input=b,
+        preview=False)
+    return designs

@@ -69,8 +69,8 @@ def png_bytes(fig: Figure, *, dpi: int = 100) -> bytes:
 
 
 def design_colors(results: Mapping[str, Any]) -> dict[str, Any]:
-    """A fixed colour per design, in the order of ``results["designs"]``."""
-    cmap = colormaps["tab10"]
+    """A fixed colour per design, in the order of ``results["designs"]`` (distinct up to 20)."""
+    cmap = colormaps["tab10" if len(results["designs"]) <= 10 else "tab20"]
     return {name: cmap(i % cmap.N) for i, name in enumerate(results["designs"])}
 
 

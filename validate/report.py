@@ -18,13 +18,13 @@ import base64
 import html
 import os
 import re
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
 
 from matplotlib.figure import Figure
 
+from recoilctl.design.export import write_atomic
 from recoilctl.validate.figures import (attitude_figure, burst_designs, burst_figure,
                                         commands_figure, format_value, jitter_figure,
                                         png_bytes, position_figure, table_axes, trajectories,
@@ -536,19 +536,6 @@ def render_markdown(results: Mapping[str, Any], *, figure_dir: str | None = None
     return _markdown(blocks, lambda name: _data_uri(pngs[name]))
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    """Write through a temporary file in the same folder and a rename: never a half file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
-
-
 def write_report(results: Mapping[str, Any], directory: str | os.PathLike[str]
                  ) -> dict[str, Path]:
     """Write ``report.html``, ``report.md`` and the Markdown's ``figures/<name>.png``.
@@ -567,11 +554,11 @@ def write_report(results: Mapping[str, Any], directory: str | os.PathLike[str]
     written = {}
     for name, png in pngs.items():
         rel = f"{FIGURE_DIR}/{name}.png"
-        _write_atomic(root / rel, png)
+        write_atomic(root / rel, png)
         written[rel] = root / rel
     pages = {"report.html": render_html(results, figures=pngs),
              "report.md": render_markdown(results, figure_dir=FIGURE_DIR)}
     for rel, text in pages.items():
-        _write_atomic(root / rel, text.encode("utf-8"))
+        write_atomic(root / rel, text)
         written[rel] = root / rel
     return written

@@ -28,7 +28,9 @@ TRAJECTORY_POINTS = 600
 PATTERN_POINTS = 2000
 """Predicted hits kept per burst pattern in the results (of the Monte-Carlo draw)."""
 
-DesignFactory = Callable[[], Controller]
+DesignFactory = Callable[[tuple[float, ...], float], Controller]
+"""Builds a design for a scenario's commanded shot times [s] and trigger jitter [s]: designs
+that anticipate the shot (a preview MPC) are told what a flight controller would know."""
 
 
 @dataclass(frozen=True)
@@ -85,8 +87,12 @@ def evaluate_design(model: PlantModel, op: OperatingPoint, factory: DesignFactor
         The single-shot evaluation (for the CSV trajectory), ``None`` on failure.
     """
     entry: dict[str, Any] = {"kind": None, "status": "failed", "error": None}
+
+    def build(scenario: Scenario) -> Controller:
+        return factory(tuple(scenario.shots), scenario.trigger_jitter)
+
     try:
-        controller = factory()
+        controller = build(scenarios.single)
         entry.update(kind=controller.kind, rate_hz=controller.rate_hz,
                      gain_table=controller.gain_table().as_dict())
         if _has_law(controller):
@@ -100,11 +106,11 @@ def evaluate_design(model: PlantModel, op: OperatingPoint, factory: DesignFactor
         entry["jitter"] = {}
         for ms in scenarios.jitters_ms:
             jittered = dataclasses.replace(scenarios.single, trigger_jitter=ms * 1e-3)
-            m = evaluate(model, controller, jittered, **kw).metrics()
+            m = evaluate(model, build(jittered), jittered, **kw).metrics()
             entry["jitter"][f"{ms:g}"] = {k: m[k] for k in ("exit_error_deg",
                                                             "peak_deviation_deg",
                                                             "recovery_time_s", "status")}
-        burst = evaluate(model, controller, scenarios.burst, **kw)
+        burst = evaluate(model, build(scenarios.burst), scenarios.burst, **kw)
         entry["burst"] = {
             "metrics": burst.burst.as_dict() if burst.burst is not None else None,
             "summary": burst.summary,

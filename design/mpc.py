@@ -1,0 +1,338 @@
+"""Discrete linear MPC that plans through the known recoil pulse (feed-forward "pre-spin").
+
+Each sample solves the horizon problem of :mod:`recoilctl.ocp.qp` on the zero-order-hold model
+about trim (motor lag included) and applies the first command. The commanded shot times are
+known in advance, so the pulse enters the prediction as the exact disturbance of the samples
+it falls in (:mod:`recoilctl.ocp.preview`), and the stage weights follow a schedule fixed
+relative to the shot (:mod:`recoilctl.ocp.schedule`): an ``aim`` weight on the pointing error
+around it and an ``exit`` weight on the pointing error at the projectile's exit instant
+itself, between samples. Rate penalties on the command carry the smoothing; the effort
+weight is Bryson's, small beside the schedule, so it does not fight the pre-spin.
+
+Everything that depends on where the shot sits in the horizon is precomputed: one QP per
+*phase* (the shots' sample offsets from now), each with its fixed Hessian, inverse and OSQP
+instance, so that a step only selects its phase and updates vectors and no step
+re-factorises, least of all at the shot (:mod:`recoilctl.design.mpc_controller`).
+
+Trigger jitter (a delay uniform on :math:`[0, J]`) is planned for: the prediction uses the
+mean pulse over the delay (the right disturbance for the expected quadratic cost of an
+open-loop plan), the aim window is widened by :math:`J`, and the exit term is the mean
+squared pointing error over equally spaced delays, each at its own exit instant. Its weight
+is scaled by :math:`(T_p / (T_p + J))^2`: the exit instant spreads over :math:`T_p + J`
+while the pre-spin rotates the barrel at about 1 rad/s, so the no-jitter tolerance would
+forbid the pre-spin; the tolerance widens in proportion to the window instead.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from recoilctl.design.controller import ControllerError
+from recoilctl.design.lqr import (BRYSON_THRUST, default_weights, describe_modes, lqr,
+                                  uncontrollable_modes)
+from recoilctl.design.mpc_controller import MPCController, PhaseSolver
+from recoilctl.linearize.discretize import discretize
+from recoilctl.linearize.linear_model import linearize
+from recoilctl.ocp.model import PlantModel
+from recoilctl.ocp.qp import PreviewQP, condense, stack
+from recoilctl.ocp.recoil import Pulse
+from recoilctl.ocp.schedule import ShotProfile, phase_qp, phases, pointing_rows, shot_profile
+from recoilctl.ocp.signals import Signal, names
+from recoilctl.ocp.trim import OperatingPoint
+
+Weights = Mapping[str, float] | np.ndarray | Sequence[Sequence[float]]
+FORMULATIONS = ("condensed", "sparse")
+OSQP_SETTINGS = {"eps_abs": 1e-6, "eps_rel": 1e-6, "max_iter": 4000, "polishing": False,
+                 "adaptive_rho": False, "warm_starting": True, "verbose": False}
+"""OSQP settings: a fixed ``rho``, so that no solve re-factorises."""
+ACTIVE_SET_ITERATIONS = 25
+"""Cap of the dense active-set solver per step."""
+RATE_THRUST = 10.0
+"""Thrust change per sample [N] the rate penalty's Bryson's rule is given for."""
+AIM_HOLD_POSITION = 30.0
+"""Horizontal position excursion [m] Bryson's rule is given for aim-hold."""
+
+
+@dataclass(frozen=True)
+class MPCWeights:
+    """Cost of the MPC, per sample, in SI units (module :mod:`recoilctl.ocp.qp`).
+
+    Parameters
+    ----------
+    Q : Mapping[str, float] or array_like
+        Base state weight [1/state unit^2] by state name (missing names 0) or matrix;
+        positive semidefinite.
+    R : Mapping[str, float] or array_like
+        Effort weight on the command's deviation from trim [1/control unit^2]; positive
+        definite (it also defines the LQR fallback and the terminal weight).
+    rate : Mapping[str, float] or array_like
+        Weight on the command's change per sample :math:`\\Delta u` [1/control unit^2];
+        positive semidefinite. Unlike effort it does not resist a held pre-spin.
+    aim : float
+        Extra weight on the pointing error [1/rad^2] on the samples from ``aim_before``
+        before to ``aim_after`` after each commanded shot (the pre-shot tilt counts).
+    aim_before, aim_after : float
+        The aim window [s].
+    exit : float
+        Weight on the pointing error at projectile exit [1/rad^2].
+    """
+
+    Q: Weights
+    R: Weights
+    rate: Weights = field(default_factory=dict)
+    aim: float = 0.0
+    aim_before: float = 0.1
+    aim_after: float = 0.1
+    exit: float = 0.0
+
+
+def mpc_weights(model: PlantModel) -> MPCWeights:
+    """Default cost: aim-hold Bryson weights plus the shot schedule.
+
+    The base is :func:`recoilctl.design.lqr.default_weights` (attitude 1 deg, attitude rate
+    10 deg/s, position 0.1 m, 2 N of thrust per control). Removing the recoil's horizontal
+    momentum takes tilt, which is pointing error, so the horizontal positions (``x``, and
+    ``y`` beside ``z``) weigh as :data:`AIM_HOLD_POSITION` excursions: the vehicle drifts
+    rather than tilts. Command changes weigh as 10 N per sample (rate penalty). The shot
+    schedule weighs the pointing error as a 0.1 deg excursion from 0.1 s before to 0.15 s
+    after the commanded time, and as 0.001 deg at the projectile's exit (practically a
+    constraint).
+    """
+    q, r = default_weights(model)
+    state = model.state_names()
+    vertical = "z" if "z" in state else "y"
+    for name in ("x", "y", "z"):
+        if name in q and name != vertical:
+            q[name] = 1.0 / AIM_HOLD_POSITION ** 2
+    rate = {k: v * (BRYSON_THRUST / RATE_THRUST) ** 2 for k, v in r.items()}
+    return MPCWeights(Q=q, R=r, rate=rate, aim=1.0 / math.radians(0.1) ** 2,
+                      aim_before=0.1, aim_after=0.15, exit=1.0 / math.radians(0.001) ** 2)
+
+
+def _matrix(spec: Weights, signals: tuple[Signal, ...], what: str, *, definite: bool
+            ) -> np.ndarray:
+    """A weight given by name (diagonal) or as a matrix, checked symmetric and (semi)definite."""
+    n = len(signals)
+    if isinstance(spec, Mapping):
+        unknown = set(spec) - set(names(signals))
+        if unknown:
+            raise ControllerError(f"MPC weights {what}: unknown name(s) {sorted(unknown)}; "
+                                  f"expected {', '.join(names(signals))}")
+        values = [spec.get(s.name, 0.0) for s in signals]
+        if any(isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating))
+               for v in values):
+            raise ControllerError(f"MPC weights {what}: weights must be numbers (got {spec!r})")
+        m = np.diag(np.asarray(values, dtype=float))
+    else:
+        m = np.asarray(spec, dtype=float)
+        if m.shape != (n, n):
+            raise ControllerError(f"MPC weights {what}: must be {n}x{n} over "
+                                  f"{', '.join(names(signals))} (got shape {m.shape})")
+    if not np.all(np.isfinite(m)) or not np.allclose(m, m.T, rtol=1e-12, atol=1e-12):
+        raise ControllerError(f"MPC weights {what}: must be finite and symmetric")
+    low = float(np.linalg.eigvalsh(m).min()) if n else 0.0
+    top = float(np.abs(m).max(initial=0.0))
+    if (definite and low <= 1e-12 * top) or low < -1e-12 * max(top, 1.0) or (
+            definite and top == 0.0):
+        kind = "positive definite" if definite else "positive semidefinite"
+        raise ControllerError(f"MPC weights {what}: must be {kind} (smallest eigenvalue "
+                              f"{low:.3g})")
+    return (m + m.T) / 2
+
+
+def _scalar(value: Any, what: str, *, positive: bool = False) -> float:
+    if (isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating))
+            or not math.isfinite(value) or value < 0 or (positive and value == 0)):
+        need = "> 0" if positive else ">= 0"
+        raise ControllerError(f"{what}: must be a finite number {need} (got {value!r})")
+    return float(value)
+
+
+def _shifts(formulation: str, n: int, nx: int, nu: int, ng: int
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """Index arrays that move a solution and its duals one sample on, the last repeated."""
+    def blocks(size: int) -> np.ndarray:
+        return np.concatenate([np.arange(size, n * size), np.arange((n - 1) * size, n * size)])
+    if formulation == "condensed":
+        z = blocks(nu)
+        return z, np.concatenate([z, n * nu + blocks(ng)]) if ng else z
+    y = [blocks(nx), n * nx + blocks(nu)] + ([n * (nx + nu) + blocks(ng)] if ng else [])
+    return np.concatenate([blocks(nx), n * nx + blocks(nu)]), np.concatenate(y)
+
+
+def _shot_samples(shots: Sequence[float], dt: float) -> list[tuple[int, float]]:
+    """(interval index, delay into it [s]) of each commanded shot time."""
+    out = []
+    for t in shots:
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) \
+                or t < 0:
+            raise ControllerError(f"shots: times must be finite numbers >= 0 s (got {t!r})")
+        k = math.floor(t / dt + 1e-9)
+        out.append((k, max(0.0, round(t - k * dt, 12))))
+    return out
+
+
+def mpc(model: PlantModel, op: OperatingPoint, *, rate_hz: float, horizon: int,
+        shots: Sequence[float] = (), pulse: Pulse | None = None,
+        recoil_input: np.ndarray | None = None, weights: MPCWeights | None = None,
+        preview: bool = True, jitter: float = 0.0,
+        bounds: tuple[np.ndarray, np.ndarray] | None = None,
+        attitude_bound: float | None = None, fallback: np.ndarray | None = None,
+        formulation: str = "condensed", active_set_iterations: int = ACTIVE_SET_ITERATIONS,
+        solver_settings: Mapping[str, Any] | None = None) -> MPCController:
+    """Build the preview MPC of ``model`` about ``op`` (module docstring).
+
+    Parameters
+    ----------
+    model : PlantModel
+        Nonlinear plant; the MPC uses its linearisation at ``op`` sampled at ``rate_hz``.
+    op : OperatingPoint
+        Trim point of ``model``.
+    rate_hz : float
+        Sample rate [Hz], > 0.
+    horizon : int
+        Prediction horizon :math:`N` [samples]; it must hold the (jittered) pulse and the exit
+        sample, and should cover the motor lag plus the pre-spin (about 0.25 s).
+    shots : sequence of float
+        Commanded shot times [s], known in advance.
+    pulse : Pulse
+        The recoil pulse of every shot; required with shots and ``preview``.
+    recoil_input : numpy.ndarray
+        Disturbance per newton of recoil :math:`b` (:func:`recoilctl.ocp.mount.recoil_input`).
+    weights : MPCWeights, optional
+        The cost; default :func:`mpc_weights`.
+    preview : bool
+        Plan through the known shots; ``False`` ignores them (MPC without preview).
+    jitter : float
+        Upper bound :math:`J` of the uniform trigger delay planned against [s].
+    bounds : (numpy.ndarray, numpy.ndarray), optional
+        Command bounds [control units]; default the model's actuator bounds.
+    attitude_bound : float, optional
+        Hard bound on the magnitude of the attitude states over the horizon [rad]; a step
+        whose QP is then infeasible falls back to LQR.
+    fallback : numpy.ndarray, optional
+        Gain :math:`K` of the fallback law :math:`u = u^* - K (x - x^*)` (clipped to the
+        bounds); default the discrete LQR of ``weights.Q``, ``weights.R``.
+    formulation : str
+        ``"condensed"`` (states eliminated, dense; default) or ``"sparse"`` (OSQP only).
+    active_set_iterations : int
+        Cap of the dense active-set solver (condensed, no attitude bound); 0 skips it and
+        leaves active bounds to OSQP.
+    solver_settings : Mapping, optional
+        OSQP settings over :data:`OSQP_SETTINGS` (e.g. ``max_iter``, ``time_limit`` [s]).
+
+    Raises
+    ------
+    ControllerError
+        For weights that are not (semi)definite, a horizon shorter than the pulse's effect, an
+        unstabilisable sampled pair, a missing pulse, or malformed options.
+    """
+    if not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and rate_hz > 0):
+        raise ControllerError(f"rate_hz must be a positive number (got {rate_hz!r})")
+    if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
+        raise ControllerError(f"horizon must be a positive number of samples (got {horizon!r})")
+    if formulation not in FORMULATIONS:
+        raise ControllerError(f"formulation must be one of {', '.join(FORMULATIONS)} "
+                              f"(got {formulation!r})")
+    if op.model != model.name:
+        raise ControllerError(f"operating point is for {op.model}, not {model.name}")
+    jitter = _scalar(jitter, "jitter [s]")
+    weights = mpc_weights(model) if weights is None else weights
+    q = _matrix(weights.Q, model.states, "Q", definite=False)
+    r = _matrix(weights.R, model.controls, "R", definite=True)
+    s = _matrix(weights.rate, model.controls, "rate", definite=False)
+    aim, exit_weight = (_scalar(getattr(weights, k), f"MPC weights {k}") for k in ("aim", "exit"))
+    before, after = (_scalar(getattr(weights, k), f"MPC weights {k} [s]")
+                     for k in ("aim_before", "aim_after"))
+    dt = 1.0 / rate_hz
+    timed = _shot_samples(shots, dt) if preview else []
+    if timed and (pulse is None or recoil_input is None):
+        raise ControllerError("preview of shots needs the pulse and the recoil_input vector b")
+    if timed:
+        need = math.ceil((pulse.duration + jitter) / dt - 1e-9) + 1
+        if horizon < need:
+            raise ControllerError(
+                f"horizon {horizon} samples ({horizon * dt * 1e3:.3g} ms) is shorter than the "
+                f"pulse's effect: the {pulse.duration * 1e3:.3g} ms pulse plus "
+                f"{jitter * 1e3:.3g} ms jitter and the exit sample need {need} samples")
+    lo, hi = (np.asarray(model.u_min, float), np.asarray(model.u_max, float)) if bounds is None \
+        else (np.asarray(bounds[0], float).reshape(model.nu),
+              np.asarray(bounds[1], float).reshape(model.nu))
+    if not np.all((lo <= op.u) & (op.u <= hi) & (lo < hi)):
+        raise ControllerError(f"bounds {lo.tolist()} .. {hi.tolist()} must hold the trim "
+                              f"command {np.asarray(op.u).tolist()}")
+    bound = None if attitude_bound is None else _scalar(attitude_bound, "attitude_bound [rad]",
+                                                        positive=True)
+
+    lin = linearize(model, op)
+    disc = discretize(lin, dt)
+    stuck = uncontrollable_modes(disc.Ad, disc.Bd, discrete=True)
+    if stuck:
+        raise ControllerError(f"MPC: the sampled pair (A, B) is not stabilisable; the inputs "
+                              f"cannot move the mode(s) "
+                              f"{describe_modes(stuck, lin.states, True)}")
+    law = lqr(model, op, Q=q, R=r, rate_hz=rate_hz, lin=lin)
+    gain = law.K if fallback is None else np.asarray(fallback, dtype=float)
+    if gain.shape != (model.nu, model.nx):
+        raise ControllerError(f"fallback gain must be {model.nu}x{model.nx} (got {gain.shape})")
+    terminal = np.asarray(law.extra["S"])
+
+    # The QP works in inputs scaled to [-1, 1]-sized ranges: rotor speeds squared (~1e6)
+    # and thrusts (~10 N) then condition alike.
+    su = (hi - lo) / 2
+    cp = pointing_rows(model)
+    att = [model.state_index(a) for a in ("phi", "theta", "psi") if a in model.state_names()]
+    g = np.eye(model.nx)[att] if bound is not None else np.zeros((0, model.nx))
+    stage = np.repeat(q[None], horizon, axis=0)
+    stage[-1] = terminal
+    base = PreviewQP(
+        a=disc.Ad, b=disc.Bd * su, state_weights=stage, effort=su[:, None] * r * su,
+        rate=su[:, None] * s * su, row_sample=np.zeros(0, int),
+        row_state=np.zeros((0, model.nx)), row_input=np.zeros((0, model.nu)),
+        row_weight=np.zeros(0), u_lb=(lo - op.u) / su, u_ub=(hi - op.u) / su, g=g,
+        g_lb=-(bound or 0.0) - g @ op.x, g_ub=(bound or 0.0) - g @ op.x)
+    kick = lin.E @ np.asarray(recoil_input, dtype=float) if timed else np.zeros(model.nx)
+    # With jitter the exit instant spreads over T_p + J; the pre-spin rotates the barrel
+    # through it, so the exit tolerance widens in proportion (weight by its square).
+    exit_spread = exit_weight * (pulse.duration / (pulse.duration + jitter)) ** 2 \
+        if timed else exit_weight
+    profiles: list[ShotProfile] = []
+    index: dict[float, int] = {}
+    for _, delay in timed:
+        if delay not in index:
+            index[delay] = len(profiles)
+            profiles.append(shot_profile(
+                lin.A, lin.B * su, kick, cp, pulse, dt=dt, delay=delay, jitter=jitter,
+                aim_before=before, aim_after=after, exit_weight=exit_spread))
+    first, phase_of, keys = phases([(k, index[d]) for k, d in timed], profiles, horizon)
+    problems = [phase_qp(base, aim * cp.T @ cp, key, profiles) for key in keys]
+    # One cost scale for every phase, so that OSQP's tolerances mean the same in each.
+    scale = 1.0 / float(np.max(condense(base).P.diagonal()))
+    build = condense if formulation == "condensed" else stack
+    settings = dict(OSQP_SETTINGS, **(solver_settings or {}))
+    dense = formulation == "condensed"
+    table = {"horizon": horizon, "preview": preview, "jitter_s": jitter,
+             "formulation": formulation, "shots_s": [float(t) for t in shots] if preview else [],
+             "phases": len(keys), "bounds": {"lower": lo.tolist(), "upper": hi.tolist()},
+             "attitude_bound_rad": bound, "input_scale": su.tolist(),
+             "weights": {"Q": q.tolist(), "R": r.tolist(), "rate": s.tolist(), "aim": aim,
+                         "aim_before_s": before, "aim_after_s": after, "exit": exit_weight},
+             "Ad": disc.Ad.tolist(), "Bd": disc.Bd.tolist(), "terminal": terminal.tolist(),
+             "pointing_rows": cp.tolist(),
+             "shot_profiles": [{"delay_s": p.delay, "first_interval": p.first,
+                                "w": p.w.tolist(), "exit_interval": p.exit_sample.tolist(),
+                                "exit_state": p.exit_state.tolist(),
+                                "exit_input_per_scaled_u": p.exit_input.tolist(),
+                                "exit_offset": p.exit_offset.tolist(),
+                                "exit_weight": p.exit_weight.tolist()} for p in profiles]}
+    return MPCController(
+        rate_hz=rate_hz, model=model, op=op,
+        phases=[PhaseSolver(build(qp), w, f, scale=scale, settings=settings, dense=dense)
+                for qp, w, f in problems], problems=problems,
+        phase_of=phase_of, first_sample=first, scale_u=su, fallback=gain, bounds=(lo, hi),
+        shift=_shifts(formulation, horizon, model.nx, model.nu, len(g)),
+        active_set_iterations=int(active_set_iterations), table=table)

@@ -1,0 +1,215 @@
+"""The preview MPC at run time: pick the sample's precomputed phase, solve, fall back.
+
+A step (:meth:`MPCController.step`) looks up the phase of its sample, evaluates the phase's
+unconstrained minimiser (an affine law of the measured state and the previous command) and,
+when a bound is active, solves the phase's box QP by the dense active-set method of
+:mod:`recoilctl.design.box_qp`, warm-started from the previous sample's active set. Problems
+with attitude bounds, the sparse formulation and active-set failures go to the phase's OSQP
+instance, warm-started from the shifted previous solution; when OSQP fails, times out or
+reports anything but *solved*, the step applies the LQR fallback and counts it.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Mapping
+
+import numpy as np
+import osqp
+
+from recoilctl.design.box_qp import solve_box_qp
+from recoilctl.design.controller import Controller
+from recoilctl.design.gains import Gain, GainTable
+from recoilctl.ocp.model import PlantModel
+from recoilctl.ocp.qp import PreviewQP, QPForm
+from recoilctl.ocp.signals import Signal, names
+from recoilctl.ocp.trim import OperatingPoint
+
+_OSQP_SOLVED = 1
+_FEASIBILITY_TOL = 1e-9
+
+
+class PhaseSolver:
+    """One phase's QP, set up once: affine vector maps, OSQP instance and, condensed, the
+    dense Hessian, its inverse and the unconstrained law :math:`U = M s + m`."""
+
+    def __init__(self, form: QPForm, w: np.ndarray, f: np.ndarray, *, scale: float,
+                 settings: Mapping[str, Any], dense: bool):
+        wv = w.ravel()
+        self.q_s = scale * np.hstack([form.q_x, form.q_u])
+        self.q_c = scale * (form.q_w @ wv + form.q_f @ f)
+        self.l_x, self.l_c = form.l_x, form.l0 + form.l_w @ wv
+        self.u_x, self.u_c = form.u_x, form.u0 + form.u_w @ wv
+        self.fixed_bounds = not (np.any(form.l_x) or np.any(form.u_x))
+        self.first, self.n_inputs = form.first_input, form.inputs.stop - form.inputs.start
+        self.solver = osqp.OSQP()
+        self.solver.setup(P=scale * form.P, q=self.q_c, A=form.A, l=self.l_c, u=self.u_c,
+                          **settings)
+        self.dense = dense
+        if dense:
+            upper = (scale * form.P).toarray()
+            self.hess = upper + np.triu(upper, 1).T
+            self.hess_inv = np.linalg.inv(self.hess)
+            self.law = (-self.hess_inv @ self.q_s, -self.hess_inv @ self.q_c)
+            # Condensed rows are the box on U, then the state constraints.
+            self.rows = form.A[self.n_inputs:].toarray()
+
+
+class MPCController(Controller):
+    """Preview MPC (module docstring) with its precomputed phases and the LQR fallback.
+
+    The internal state is the previous command, the :math:`u_{-1}` of the rate penalty.
+    """
+
+    def __init__(self, *, rate_hz: float, model: PlantModel, op: OperatingPoint,
+                 phases: list[PhaseSolver],
+                 problems: list[tuple[PreviewQP, np.ndarray, np.ndarray]], phase_of: np.ndarray,
+                 first_sample: int, scale_u: np.ndarray, fallback: np.ndarray,
+                 bounds: tuple[np.ndarray, np.ndarray], shift: tuple[np.ndarray, np.ndarray],
+                 active_set_iterations: int, table: dict[str, Any]):
+        self._u_trim = np.asarray(op.u, dtype=float)
+        internal = tuple(Signal(f"{c.name}_prev", c.unit, f"previous command {c.name}")
+                         for c in model.controls)
+        super().__init__(kind="mpc", rate_hz=rate_hz, states=model.states,
+                         controls=model.controls, internal_states=internal)
+        self.operating_point = op
+        self._x_trim = np.asarray(op.x, dtype=float)
+        self._phases = phases
+        self._problems = problems
+        self._phase_of = phase_of
+        self._first_sample = first_sample
+        self._scale_u = scale_u
+        self._fallback = fallback
+        self._u_lb, self._u_ub = bounds
+        self._shift_z, self._shift_y = shift
+        self._active_set_iterations = active_set_iterations
+        self._table = table
+        self._nu = model.nu
+        self._reset_stats()
+
+    def _reset_stats(self) -> None:
+        self._times_ns: list[int] = []
+        self._counts = {"active_set_solves": 0, "osqp_solves": 0, "fallbacks": 0}
+        self._fallback_status: dict[str, int] = {}
+        self._warm: tuple[np.ndarray, np.ndarray | None] | None = None
+        self._active: tuple[np.ndarray, np.ndarray] | None = None
+
+    def initial_internal(self) -> np.ndarray:
+        """The trim command: the loop starts from hover."""
+        return self._u_trim.copy()
+
+    def reset(self) -> None:
+        """Trim command as previous command; statistics and warm starts cleared."""
+        super().reset()
+        self._reset_stats()
+
+    def phase(self, t: float) -> int:
+        """Index of the precomputed QP used at time ``t`` [s] (0: no shot in view)."""
+        k = int(round(t * self.rate_hz)) - self._first_sample
+        return int(self._phase_of[k]) if 0 <= k < len(self._phase_of) else 0
+
+    def horizon_problem(self, t: float) -> tuple[PreviewQP, np.ndarray, np.ndarray]:
+        """The problem solved at ``t`` [s]: ``(qp, w, f)`` of :mod:`recoilctl.ocp.qp`.
+
+        Its inputs are scaled, :math:`\\tilde u = (u - u^*) / s_u` with :math:`s_u` the
+        gain table's ``input_scale``; its parameters at a sample are
+        :math:`x_0 = x - x^*` and :math:`\\tilde u_{-1} = (z - u^*) / s_u`.
+        """
+        return self._problems[self.phase(t)]
+
+    def step(self, t: float, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Command for the sample at ``t`` [s]; ``z`` is the previous command."""
+        start = time.perf_counter_ns()
+        ph = self._phases[self.phase(t)]
+        dx = x - self._x_trim
+        s = np.concatenate([dx, (z - self._u_trim) / self._scale_u])
+        u_s = self._dense(ph, s, dx) if ph.dense else None
+        if u_s is None:
+            u_s = self._osqp(ph, s, dx)
+        u = (self._u_trim + self._scale_u * u_s if u_s is not None
+             else np.clip(self._u_trim - self._fallback @ dx, self._u_lb, self._u_ub))
+        self._times_ns.append(time.perf_counter_ns() - start)
+        return u, u.copy()
+
+    def _dense(self, ph: PhaseSolver, s: np.ndarray, dx: np.ndarray) -> np.ndarray | None:
+        """The unconstrained minimiser if it is feasible, else the box QP by the active-set
+        method from the previous active set; None when neither applies."""
+        n = ph.n_inputs
+        cand = ph.law[0] @ s + ph.law[1]
+        lb, ub = ph.l_c[:n], ph.u_c[:n]
+        inside = np.all(cand >= lb - _FEASIBILITY_TOL) and np.all(cand <= ub + _FEASIBILITY_TOL)
+        if len(ph.rows):
+            rows = ph.rows @ cand
+            inside = inside and np.all(rows >= ph.l_c[n:] + ph.l_x[n:] @ dx - _FEASIBILITY_TOL) \
+                and np.all(rows <= ph.u_c[n:] + ph.u_x[n:] @ dx + _FEASIBILITY_TOL)
+        if inside:
+            self._warm, self._active = (cand, None), None
+            return cand[:self._nu]
+        if len(ph.rows) or not self._active_set_iterations:
+            return None
+        if self._active is None:
+            upper, lower = cand > ub, cand < lb
+        else:
+            upper, lower = (a[self._shift_z] for a in self._active)
+        self._counts["active_set_solves"] += 1
+        res = solve_box_qp(ph.hess, ph.hess_inv, ph.q_s @ s + ph.q_c, lb, ub, upper=upper,
+                           lower=lower, max_iter=self._active_set_iterations)
+        self._active = (res.upper, res.lower) if res.u is not None else None
+        if res.u is None:
+            return None
+        self._warm = (res.u, None)
+        return res.u[:self._nu]
+
+    def _osqp(self, ph: PhaseSolver, s: np.ndarray, dx: np.ndarray) -> np.ndarray | None:
+        """The phase's QP by OSQP from the shifted previous solution; None if it fails."""
+        self._counts["osqp_solves"] += 1
+        q = ph.q_s @ s + ph.q_c
+        if ph.fixed_bounds:
+            ph.solver.update(q=q)
+        else:
+            ph.solver.update(q=q, l=ph.l_c + ph.l_x @ dx, u=ph.u_c + ph.u_x @ dx)
+        if self._warm is not None and len(self._warm[0]) == len(self._shift_z):
+            z_prev, y_prev = self._warm
+            y0 = y_prev[self._shift_y] if y_prev is not None else np.zeros(len(self._shift_y))
+            ph.solver.warm_start(x=z_prev[self._shift_z], y=y0)
+        result = ph.solver.solve(raise_error=False)
+        if result.info.status_val != _OSQP_SOLVED or not np.all(np.isfinite(result.x)):
+            self._counts["fallbacks"] += 1
+            status = str(result.info.status)
+            self._fallback_status[status] = self._fallback_status.get(status, 0) + 1
+            self._warm = self._active = None
+            return None
+        self._warm = (result.x, result.y)
+        return result.x[ph.first]
+
+    def stats(self) -> dict[str, Any]:
+        """Steps, QP solves by method, LQR fallbacks (by OSQP status) and step time [us].
+
+        The step time is the whole :meth:`step`: phase lookup, the unconstrained law and,
+        when a bound is active, the active-set or OSQP solve.
+        """
+        us = np.asarray(self._times_ns, dtype=float) / 1e3
+        out: dict[str, Any] = {"steps": len(us), **self._counts,
+                               "fallback_status": dict(self._fallback_status)}
+        if len(us):
+            out.update(solve_time_median_us=float(np.median(us)),
+                       solve_time_p99_us=float(np.percentile(us, 99)),
+                       solve_time_max_us=float(us.max()))
+        return out
+
+    def attitude_command(self, x: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """The trim attitude [rad]: the MPC aims where it was linearised."""
+        state = names(self.states)
+        return np.array([self._x_trim[state.index(a)] for a in self.attitude_states])
+
+    def gain_table(self) -> GainTable:
+        """The LQR fallback gain as ``K_fallback[control,state]``; weights, horizon, bounds
+        and the QP's matrices (sampled model, weights, terminal weight, shot profiles) in
+        ``extra``."""
+        rows = tuple(Gain(f"K_fallback[{c.name},{s.name}]", float(self._fallback[i, j]),
+                          f"{c.unit}/({s.unit})", f"deviation of {s.name} from trim "
+                          "(LQR fallback)")
+                     for i, c in enumerate(self.controls) for j, s in enumerate(self.states))
+        return GainTable(design="mpc", rate_hz=self.rate_hz, gains=rows,
+                         operating_point=self.operating_point.as_dict(),
+                         extra=dict(self._table))

@@ -1,0 +1,140 @@
+"""The main job: one reduced run of the default study (``--quick``, to stay within CI time) and
+the records, exports and report it leaves behind."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pytest
+
+from recoilctl import cli
+from recoilctl.design.export import read_csv, read_json, read_toml, rebuild
+from recoilctl.ocp.trim import operating_point
+from recoilctl.study import build_plant, load_study, study_as_dict
+from recoilctl.validate.report import comparison_rows
+
+FILES = ("results.json", "metrics.json", "study.json", "versions.json", "report.html",
+         "report.md")
+
+
+@pytest.fixture(scope="module")
+def default_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    results, status = cli.run_job(load_study(), out, quick=True)
+    return out, results, status
+
+
+def test_the_default_run_writes_every_record(default_run):
+    out, results, status = default_run
+    assert status == 0  # unstable thesis configurations are results, not failures
+    for name in FILES:
+        assert (out / name).is_file()
+    assert json.loads((out / "study.json").read_text()) == json.loads(
+        json.dumps(study_as_dict(load_study())))
+    versions = json.loads((out / "versions.json").read_text())
+    assert set(versions) >= {"recoilctl", "casadi", "control", "osqp", "cvxpy"}
+    assert set(results["designs"]) >= {"study-pid", "pid-tuned", "lqr", "place", "mpc",
+                                       "mpc-no-preview", "thesis-pd-1", "thesis-pid-pdx-6"}
+    assert not list(out.rglob("*.tmp"))
+
+
+def test_report_table_matches_metrics_json_exactly(default_run):
+    out, results, _ = default_run
+    metrics = json.loads((out / "metrics.json").read_text())["designs"]
+    rows = comparison_rows(json.loads((out / "results.json").read_text()))
+    assert [r["design"] for r in rows] == list(metrics)
+    for row in rows:
+        m = metrics[row["design"]]
+        for key in ("exit_error_deg", "peak_deviation_deg", "recovery_time_s",
+                    "peak_position_excursion_m", "saturation_time_s", "ocp_gap"):
+            assert row[key] == m.get(key), (row["design"], key)
+
+
+def test_every_figure_is_embedded_with_a_caption(default_run):
+    out, _, _ = default_run
+    html = (out / "report.html").read_text()
+    images = re.findall(r'<img[^>]+src="([^"]+)"', html)
+    assert len(images) >= 5 and all(src.startswith("data:image/png;base64,") for src in images)
+    assert html.count("<figcaption>") == html.count("<figure")
+    assert "http" not in re.sub(r'src="data:[^"]+"', "", html)
+
+
+@pytest.mark.parametrize("design", ["study-pid", "lqr", "place"])
+def test_exported_gain_tables_round_trip(default_run, design):
+    out, _, _ = default_run
+    model = build_plant(load_study())
+    op = operating_point(model)
+    rng = np.random.default_rng(1)
+    states = op.x + 0.05 * rng.standard_normal((5, model.nx))
+    built = [rebuild(read(out / "gains" / f"{design}.{ext}").table, model, op)
+             for read, ext in ((read_json, "json"), (read_csv, "csv"), (read_toml, "toml"))]
+    reference = built[0]
+    for ctrl in built[1:]:
+        assert ctrl.gain_table().values() == reference.gain_table().values()
+        for x in states:
+            np.testing.assert_array_equal(ctrl.step(0.0, x, ctrl.initial_internal())[0],
+                                          reference.step(0.0, x, reference.initial_internal())[0])
+    header = (out / "gains" / f"{design}.h").read_text()
+    assert "static const" in header
+
+
+def test_report_is_rebuilt_from_saved_results_without_simulating(default_run, monkeypatch,
+                                                                  capsys):
+    out, _, _ = default_run
+    before = (out / "report.md").read_text()
+    (out / "report.md").unlink()
+
+    def no_simulation(*args, **kwargs):
+        raise AssertionError("report must not simulate")
+
+    monkeypatch.setattr("recoilctl.validate.simulate.simulate", no_simulation)
+    assert cli.main(["report", str(out)]) == 0
+    assert (out / "report.md").read_text() == before
+
+
+def test_compare_shows_what_changed(default_run, tmp_path, capsys):
+    out, _, _ = default_run
+    other = tmp_path / "other"
+    other.mkdir()
+    metrics = json.loads((out / "metrics.json").read_text())
+    metrics["designs"]["lqr"]["peak_deviation_deg"] += 1.0
+    metrics["designs"].pop("place")
+    (other / "metrics.json").write_text(json.dumps(metrics))
+    assert cli.main(["compare", str(out), str(other), "--json"]) == 0
+    diff = json.loads(capsys.readouterr().out)
+    assert diff["removed"] == ["place"] and diff["added"] == []
+    assert diff["changed"]["lqr"]["peak_deviation_deg"]["change"] == pytest.approx(1.0)
+    assert list(diff["changed"]) == ["lqr"]
+
+
+def test_a_failing_design_is_reported_and_does_not_hide_the_others(tmp_path, monkeypatch):
+    real = cli.design_candidates
+
+    def with_a_broken_one(study, model, op, *, tuned):
+        designs = {"study-pid": real(study, model, op, tuned=tuned)["study-pid"]}
+
+        def broken(shots, jitter):
+            raise RuntimeError("deliberately broken design")
+
+        designs["broken"] = broken
+        return designs
+
+    monkeypatch.setattr(cli, "design_candidates", with_a_broken_one)
+    results, status = cli.run_job(load_study(), tmp_path, quick=True)
+    assert status == 1
+    assert results["designs"]["broken"]["status"] == "failed"
+    assert "deliberately broken design" in results["designs"]["broken"]["error"]
+    assert results["designs"]["study-pid"]["status"] == "ok"
+    metrics = json.loads((tmp_path / "metrics.json").read_text())["designs"]
+    assert metrics["broken"]["error"].endswith("deliberately broken design")
+    assert "deliberately broken design" in (tmp_path / "report.md").read_text()
+    assert (tmp_path / "gains" / "study-pid.json").is_file()
+
+
+def test_bad_run_input_exits_2_and_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "never"
+    assert cli.main(["run", "--out", str(out), "--set", "plant.params.m=-1"]) == 2
+    assert not out.exists()
+    assert "plant.params.m" in capsys.readouterr().err
