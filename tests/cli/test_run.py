@@ -138,3 +138,17 @@ def test_bad_run_input_exits_2_and_writes_nothing(tmp_path, capsys):
     assert cli.main(["run", "--out", str(out), "--set", "plant.params.m=-1"]) == 2
     assert not out.exists()
     assert "plant.params.m" in capsys.readouterr().err
+
+
+def test_reruns_give_the_same_numbers():
+    study = load_study(None, ("scenario.trigger_jitter=0.003",))
+    model = build_plant(study)
+    op = operating_point(model)
+    designs = {k: v for k, v in cli.design_candidates(study, model, op, tuned=None).items()
+               if k == "study-pid"}
+    scenarios = cli._run_scenarios(study, model, op, quick=True)
+    runs = [cli.validate_designs(model, op, designs, scenarios, cli.build_judging(study))[0]
+            for _ in range(2)]
+    for name in designs:
+        a, b = (json.loads(json.dumps(r[name])) for r in runs)
+        assert a == b, name
