@@ -38,7 +38,7 @@ from recoilctl.study import (DEFAULT_RATE_HZ, Study, StudyError, build_controlle
                              export_params, load_study, study_as_dict)
 from recoilctl.validate.report import write_report
 from recoilctl.validate.run import JITTERS_MS, RunScenarios, validate_designs, verdict
-from recoilctl.validate import bench_tuning
+from recoilctl.validate import bench_mpc, bench_tuning
 from recoilctl.validate.evaluate import evaluate
 from recoilctl.validate.reproduction import Burst, chapter5, fig314, render
 
@@ -569,6 +569,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    if args.what == "mpc":
+        result = bench_mpc.run(quick=args.quick)
+        print(json.dumps(result, allow_nan=False) if args.json else bench_mpc.format_table(result))
+        return 0
     study = load_study(args.study, tuple(args.set))
     if args.what == "tune":
         if study.controller is None or study.controller.kind != "pid":
@@ -636,9 +640,11 @@ def build_parser() -> argparse.ArgumentParser:
                      help="design method (default: the study's controller.kind)")
     des.set_defaults(run=_cmd_design)
     ben = verbs.add_parser("bench", help="benchmarks that print measured figures and ratios")
-    ben.add_argument("what", choices=("tune",), help="what to benchmark")
+    ben.add_argument("what", choices=("tune", "mpc"), help="what to benchmark (mpc runs its "
+                     "fixed planar3dof and quad3d problems; tune sweeps the study)")
     _add_study_arguments(ben)
     ben.add_argument("--grid", type=int, default=100, help="points per gain axis (tune)")
+    ben.add_argument("--quick", action="store_true", help="short closed loop (mpc)")
     ben.set_defaults(run=_cmd_bench)
     rep = verbs.add_parser("reproduce", help="the thesis's chapter 3 and 5 tables in "
                            "simulation, as Markdown")
