@@ -412,7 +412,10 @@ def run_job(study: Study, out: Path, *, quick: bool = False, quiet: bool = True
     model = build_plant(study)
     op = operating_point(model)
     bar.set_description("linearise")
-    results: dict[str, Any] = {"study": study_as_dict(study), "versions": _versions(),
+    resolved = study_as_dict(study)
+    summary = {"source": resolved.pop("source"), "plant": study.plant.model,
+               "plant_params": resolved.pop("plant")["params"], **resolved}
+    results: dict[str, Any] = {"study": summary, "versions": _versions(),
                                "quick": quick, "linear": linearize_report(study)}
     bar.update()
     bar.set_description("analogy tuning")
@@ -466,7 +469,8 @@ def _write_run(out: Path, study: Study, results: dict[str, Any],
                 out / "gains", name=name, study_params=params, prefix=f"{c_identifier(name)}_")
     for name, ev in singles.items():
         write_atomic(out / "trajectories" / f"{name}.csv", ev.trajectory.to_csv())
-    write_atomic(out / "study.json", json.dumps(results["study"], indent=1, allow_nan=False))
+    write_atomic(out / "study.json", json.dumps(study_as_dict(study), indent=1,
+                                                allow_nan=False))
     write_atomic(out / "versions.json", json.dumps(results["versions"], indent=1))
     write_atomic(out / "metrics.json", json.dumps(
         {"designs": {n: {"status": e["status"], "error": e["error"],
