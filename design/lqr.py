@@ -184,8 +184,13 @@ def describe_modes(modes: list[tuple[complex, np.ndarray]], signals: tuple[Signa
     return "; ".join(parts)
 
 
-def _weights(spec: Weights, signals: tuple[Signal, ...], what: str, *, definite: bool
-             ) -> np.ndarray:
+def weight_matrix(spec: Weights, signals: tuple[Signal, ...], what: str, *, definite: bool
+                  ) -> np.ndarray:
+    """A quadratic weight given by name (diagonal, missing names 0) or as a full matrix.
+
+    Checked finite, symmetric and positive (semi)definite (``definite``); ``what`` names the
+    weight in the error. Every design with quadratic weights (LQR, MPC) reads them here.
+    """
     n = len(signals)
     if isinstance(spec, Mapping):
         unknown = set(spec) - set(names(signals))
@@ -200,7 +205,8 @@ def _weights(spec: Weights, signals: tuple[Signal, ...], what: str, *, definite:
                 raise ControllerError(f"{what}: weight on {s.name} must be a finite number "
                                       f"(got {w!r})")
             if w < 0 or (definite and w == 0):
-                need = "> 0 (R must be positive definite)" if definite else ">= 0"
+                need = ("> 0 (it must be positive definite)" if definite
+                        else ">= 0 (it must be positive semidefinite)")
                 raise ControllerError(f"{what}: weight on {s.name} must be {need} (got {w!r})")
             diag.append(float(w))
         return np.diag(diag)
@@ -373,8 +379,8 @@ def lqr(model: PlantModel, op: OperatingPoint, *, Q: Weights, R: Weights, rate_h
     lin = open_loop(model, op, lin)
     integral = (integral,) if isinstance(integral, str) else tuple(integral or ())
     columns = lin.states + integrators(lin, integral)
-    q = _weights(Q, columns, "Q", definite=False)
-    r = _weights(R, lin.inputs, "R", definite=True)
+    q = weight_matrix(Q, columns, "Q", definite=False)
+    r = weight_matrix(R, lin.inputs, "R", definite=True)
     a, b = augmented(lin, integral, rate_hz=rate_hz, discrete=discrete)
     stuck = uncontrollable_modes(a, b, discrete=discrete)
     if stuck:

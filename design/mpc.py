@@ -33,7 +33,7 @@ import numpy as np
 
 from recoilctl.design.controller import ControllerError
 from recoilctl.design.lqr import (BRYSON_THRUST, default_weights, describe_modes, lqr,
-                                  uncontrollable_modes)
+                                  uncontrollable_modes, weight_matrix)
 from recoilctl.design.mpc_controller import MPCController, PhaseSolver
 from recoilctl.linearize.discretize import discretize
 from recoilctl.linearize.linear_model import linearize
@@ -41,7 +41,6 @@ from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.qp import PreviewQP, condense, stack
 from recoilctl.ocp.recoil import Pulse
 from recoilctl.ocp.schedule import ShotProfile, phase_qp, phases, pointing_rows, shot_profile
-from recoilctl.ocp.signals import Signal, names
 from recoilctl.ocp.trim import OperatingPoint
 
 Weights = Mapping[str, float] | np.ndarray | Sequence[Sequence[float]]
@@ -111,37 +110,6 @@ def mpc_weights(model: PlantModel) -> MPCWeights:
     rate = {k: v * (BRYSON_THRUST / RATE_THRUST) ** 2 for k, v in r.items()}
     return MPCWeights(Q=q, R=r, rate=rate, aim=1.0 / math.radians(0.1) ** 2,
                       aim_before=0.1, aim_after=0.15, exit=1.0 / math.radians(0.001) ** 2)
-
-
-def _matrix(spec: Weights, signals: tuple[Signal, ...], what: str, *, definite: bool
-            ) -> np.ndarray:
-    """A weight given by name (diagonal) or as a matrix, checked symmetric and (semi)definite."""
-    n = len(signals)
-    if isinstance(spec, Mapping):
-        unknown = set(spec) - set(names(signals))
-        if unknown:
-            raise ControllerError(f"MPC weights {what}: unknown name(s) {sorted(unknown)}; "
-                                  f"expected {', '.join(names(signals))}")
-        values = [spec.get(s.name, 0.0) for s in signals]
-        if any(isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating))
-               for v in values):
-            raise ControllerError(f"MPC weights {what}: weights must be numbers (got {spec!r})")
-        m = np.diag(np.asarray(values, dtype=float))
-    else:
-        m = np.asarray(spec, dtype=float)
-        if m.shape != (n, n):
-            raise ControllerError(f"MPC weights {what}: must be {n}x{n} over "
-                                  f"{', '.join(names(signals))} (got shape {m.shape})")
-    if not np.all(np.isfinite(m)) or not np.allclose(m, m.T, rtol=1e-12, atol=1e-12):
-        raise ControllerError(f"MPC weights {what}: must be finite and symmetric")
-    low = float(np.linalg.eigvalsh(m).min()) if n else 0.0
-    top = float(np.abs(m).max(initial=0.0))
-    if (definite and low <= 1e-12 * top) or low < -1e-12 * max(top, 1.0) or (
-            definite and top == 0.0):
-        kind = "positive definite" if definite else "positive semidefinite"
-        raise ControllerError(f"MPC weights {what}: must be {kind} (smallest eigenvalue "
-                              f"{low:.3g})")
-    return (m + m.T) / 2
 
 
 def _scalar(value: Any, what: str, *, positive: bool = False) -> float:
@@ -242,9 +210,9 @@ def mpc(model: PlantModel, op: OperatingPoint, *, rate_hz: float, horizon: int,
         raise ControllerError(f"operating point is for {op.model}, not {model.name}")
     jitter = _scalar(jitter, "jitter [s]")
     weights = mpc_weights(model) if weights is None else weights
-    q = _matrix(weights.Q, model.states, "Q", definite=False)
-    r = _matrix(weights.R, model.controls, "R", definite=True)
-    s = _matrix(weights.rate, model.controls, "rate", definite=False)
+    q = weight_matrix(weights.Q, model.states, "MPC weights Q", definite=False)
+    r = weight_matrix(weights.R, model.controls, "MPC weights R", definite=True)
+    s = weight_matrix(weights.rate, model.controls, "MPC weights rate", definite=False)
     aim, exit_weight = (_scalar(getattr(weights, k), f"MPC weights {k}") for k in ("aim", "exit"))
     before, after = (_scalar(getattr(weights, k), f"MPC weights {k} [s]")
                      for k in ("aim_before", "aim_after"))

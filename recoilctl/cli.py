@@ -12,7 +12,7 @@ import json
 import os
 import sys
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 from tqdm import tqdm
@@ -136,14 +136,20 @@ def _print_linearize(report: dict[str, Any], source: str) -> None:
             print(f"  second order: {tf['second_order_note']}")
 
 
-def _cmd_linearize(args: argparse.Namespace) -> int:
+def _study_verb(args: argparse.Namespace, compute: Callable[[Study], dict[str, Any]],
+                show: Callable[[dict[str, Any], str], None]) -> int:
+    """Load the study, compute the verb's report, print it as JSON or as text."""
     study = load_study(args.study, tuple(args.set))
-    report = linearize_report(study)
+    report = compute(study)
     if args.json:
         print(json.dumps(report, allow_nan=False))
     else:
-        _print_linearize(report, study.source)
+        show(report, study.source)
     return 0
+
+
+def _cmd_linearize(args: argparse.Namespace) -> int:
+    return _study_verb(args, linearize_report, _print_linearize)
 
 
 def simulate_report(study: Study) -> dict[str, Any]:
@@ -192,13 +198,7 @@ def _print_simulate(report: dict[str, Any], source: str) -> None:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    study = load_study(args.study, tuple(args.set))
-    report = simulate_report(study)
-    if args.json:
-        print(json.dumps(report, allow_nan=False))
-    else:
-        _print_simulate(report, study.source)
-    return 0
+    return _study_verb(args, simulate_report, _print_simulate)
 
 
 CHANNELS = {"rig2d": ("F4", "theta")}
@@ -304,13 +304,7 @@ def _print_tune(report: dict[str, Any], source: str) -> None:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    study = load_study(args.study, tuple(args.set))
-    report = tune_report(study)
-    if args.json:
-        print(json.dumps(report, allow_nan=False))
-    else:
-        _print_tune(report, study.source)
-    return 0
+    return _study_verb(args, tune_report, _print_tune)
 
 
 def design_report(study: Study) -> dict[str, Any]:

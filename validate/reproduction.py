@@ -18,7 +18,7 @@ from recoilctl.design.pid import planar_pid
 from recoilctl.design.presets import THESIS_CONFIGURATIONS, preset_gains
 from recoilctl.design.tuning import TuningResult
 from recoilctl.linearize.linear_model import linearize
-from recoilctl.linearize.second_order import FitError, second_order
+from recoilctl.linearize.second_order import second_order
 from recoilctl.linearize.transfer import transfer_matrix
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.mount import recoil_input
@@ -245,7 +245,7 @@ def render(*, fig: dict[str, Any], tuning: TuningResult, rows: list[dict[str, An
         "",
         "## Chapter 5: the six controller configurations",
         "",
-        f"Each configuration keeps the thesis's structure and its gain ratios to configuration "
+        "Each configuration keeps the thesis's structure and its gain ratios to configuration "
         "6, scaled from an SI reference built on the tuned pitch gains (`design/presets.py`): "
         + ", ".join(f"{k} = {v:.4g}" for k, v in rows[-1]["planar3dof"]["gains"].items())
         + f". Controllers run at {rate_hz:g} Hz. Burst: {burst.count} shots every "
