@@ -49,10 +49,13 @@ from recoilctl import __version__
 from recoilctl.design.controller import Controller
 from recoilctl.design.gains import Gain, GainTable
 from recoilctl.design.lqr import state_feedback
+from recoilctl.design.mpc import MPCWeights, mpc
 from recoilctl.design.pd import quad_pd
 from recoilctl.design.pid import PIDSettings, planar_pid
 from recoilctl.linearize.linear_model import linearize
 from recoilctl.ocp.model import PlantModel
+from recoilctl.ocp.mount import recoil_input
+from recoilctl.ocp.recoil import ANALYTIC_SHAPES, pulse
 from recoilctl.ocp.trim import OperatingPoint
 
 FORMAT = "recoilctl-gains"
@@ -726,8 +729,30 @@ def _operating_point(table: GainTable, model: PlantModel, op: OperatingPoint | N
     return op
 
 
-def rebuild(table: GainTable, model: PlantModel, op: OperatingPoint | None = None
-            ) -> Controller:
+def _rebuild_mpc(table: GainTable, model: PlantModel, op: OperatingPoint,
+                 study_params: Mapping[str, Any] | None) -> Controller:
+    launcher = (study_params or {}).get("launcher") or {}
+    if launcher.get("shape") not in ANALYTIC_SHAPES:
+        raise ExportError("an mpc table rebuilds with its study's analytic launcher pulse "
+                          "(study_params['launcher'] with shape, impulse, duration)")
+    kick = pulse(launcher["shape"], impulse=launcher["impulse"], duration=launcher["duration"])
+    extra, w = table.extra, table.extra["weights"]
+    weights = MPCWeights(Q=np.asarray(w["Q"]), R=np.asarray(w["R"]), rate=np.asarray(w["rate"]),
+                         aim=w["aim"], aim_before=w["aim_before_s"], aim_after=w["aim_after_s"],
+                         exit=w["exit"])
+    return mpc(model, op, rate_hz=table.rate_hz, horizon=extra["horizon"],
+               shots=tuple(extra["shots_s"]), pulse=kick,
+               recoil_input=recoil_input(model, offset=launcher.get("offset") or 0.0),
+               weights=weights, preview=extra["preview"], jitter=extra["jitter_s"],
+               bounds=(np.asarray(extra["bounds"]["lower"]),
+                       np.asarray(extra["bounds"]["upper"])),
+               attitude_bound=extra["attitude_bound_rad"],
+               fallback=gain_matrices(table)["K_fallback"].values,
+               formulation=extra["formulation"])
+
+
+def rebuild(table: GainTable, model: PlantModel, op: OperatingPoint | None = None, *,
+            study_params: Mapping[str, Any] | None = None) -> Controller:
     """The controller a gain table describes, without redesigning it.
 
     ``pid`` and ``pd`` rebuild the law from the gains, setpoint and settings in ``extra``;
@@ -737,6 +762,9 @@ def rebuild(table: GainTable, model: PlantModel, op: OperatingPoint | None = Non
     .. math:: u_k = u^* - K_x (x_k - x^*) - K_z z_k
 
     of :mod:`recoilctl.design.lqr`, without solving the Riccati equation or placing poles.
+    ``mpc`` rebuilds its QP from the exported weights, horizon, bounds, shot times, jitter and
+    fallback gain, with the recoil pulse and mount of ``study_params["launcher"]`` (an
+    analytic pulse shape; the QP's matrices follow deterministically from these).
 
     Parameters
     ----------
@@ -752,7 +780,7 @@ def rebuild(table: GainTable, model: PlantModel, op: OperatingPoint | None = Non
     ------
     ExportError
         For another plant, a mismatching operating point, a ``K`` whose rows or columns are
-        not the model's, or a kind that cannot be rebuilt (``mpc``: design it again).
+        not the model's, or an ``mpc`` table without its study's analytic launcher pulse.
     """
     op = _operating_point(table, model, op)
     extra = table.extra
@@ -762,6 +790,8 @@ def rebuild(table: GainTable, model: PlantModel, op: OperatingPoint | None = Non
                           settings=PIDSettings(saturate=bool(extra.get("saturate", False)),
                                                anti_windup=bool(extra.get("anti_windup",
                                                                           False))))
+    if table.design == "mpc":
+        return _rebuild_mpc(table, model, op, study_params)
     if table.design == "pd":
         return quad_pd(model, op, gains=table.values(), rate_hz=table.rate_hz,
                        setpoint=extra.get("setpoint"),

@@ -61,15 +61,16 @@ def test_every_figure_is_embedded_with_a_caption(default_run):
     assert "http" not in re.sub(r'src="data:[^"]+"', "", html)
 
 
-@pytest.mark.parametrize("design", ["study-pid", "lqr", "place"])
+@pytest.mark.parametrize("design", ["study-pid", "lqr", "place", "mpc"])
 def test_exported_gain_tables_round_trip(default_run, design):
     out, _, _ = default_run
     model = build_plant(load_study())
     op = operating_point(model)
     rng = np.random.default_rng(1)
     states = op.x + 0.05 * rng.standard_normal((5, model.nx))
-    built = [rebuild(read(out / "gains" / f"{design}.{ext}").table, model, op)
+    files = [read(out / "gains" / f"{design}.{ext}")
              for read, ext in ((read_json, "json"), (read_csv, "csv"), (read_toml, "toml"))]
+    built = [rebuild(f.table, model, op, study_params=f.study_params) for f in files]
     reference = built[0]
     for ctrl in built[1:]:
         assert ctrl.gain_table().values() == reference.gain_table().values()

@@ -115,7 +115,7 @@ def test_rebuild_checks_the_operating_point(designs):
     quad, quad_op, _, _ = designs["pd"]
     with pytest.raises(ExportError, match="is for 'planar3dof', not quad3d"):
         rebuild(table, quad, quad_op)
-    with pytest.raises(ExportError, match="cannot rebuild a 'mpc' design"):
+    with pytest.raises(ExportError, match="analytic launcher pulse"):
         rebuild(dataclasses.replace(table, design="mpc"), model)
 
 
@@ -241,7 +241,11 @@ def test_mpc_exports_weights_horizon_bounds_and_qp_matrices(tmp_path):
                           pulse=preset("thesis-32acp").pulse(),
                           recoil_input=recoil_input(model, offset=0.05))
     table = ctrl.gain_table()
-    params = {"plant": "planar3dof", "params": {}, "launcher": {"preset": "thesis-32acp"}}
+    kick = preset("thesis-32acp").pulse()
+    params = {"plant": "planar3dof", "params": {},
+              "launcher": {"preset": "thesis-32acp", "shape": kick.shape,
+                           "impulse": kick.impulse, "duration": kick.duration,
+                           "offset": 0.05}}
     paths = export_all(ctrl, tmp_path, name="mpc", study_params=params)
     for fmt, reader in READERS.items():
         assert reader(paths[fmt]).table == table, fmt
@@ -255,8 +259,17 @@ def test_mpc_exports_weights_horizon_bounds_and_qp_matrices(tmp_path):
     assert [int(v) for v in out[:3]] == [10, ad.shape[0], model.nx]
     np.testing.assert_allclose(float(out[3]), ad[0, 3], rtol=1e-7)
     assert gain_matrices(table)["K_fallback"].rows == ("F1", "F2")
-    with pytest.raises(ExportError, match="cannot rebuild"):
+    with pytest.raises(ExportError, match="analytic launcher pulse"):
         rebuild(read_toml(paths["toml"]).table, model)
+    rng = np.random.default_rng(3)
+    for fmt, reader in READERS.items():
+        exported = reader(paths[fmt])
+        rebuilt = rebuild(exported.table, model, study_params=exported.study_params)
+        assert rebuilt.gain_table() == table, fmt
+        for t in (0.0, 0.06, 0.096, 0.1, 0.2):
+            x = op.x + 0.02 * rng.standard_normal(model.nx)
+            z = ctrl.initial_internal()
+            np.testing.assert_array_equal(rebuilt.step(t, x, z)[0], ctrl.step(t, x, z)[0])
 
 
 plain_keys = st.text(max_size=6)
