@@ -32,11 +32,11 @@ import casadi as ca
 import numpy as np
 
 from recoilctl.ocp.actuators import first_order_lag
+from recoilctl.ocp.airframe import IRIS, gravity, motor_lag, side_thrust
 from recoilctl.ocp.model import PlantModel, assemble, parameter_symbols
 from recoilctl.ocp.params import param, validate
 from recoilctl.ocp.signals import Signal
 
-IRIS = "PX4 SITL iris model (Tools/sitl_gazebo/models/iris/iris.sdf)"
 MOUNT = ("soft mount tuned to ~15 Hz, clear of the ~1 Hz attitude loop and the 250 Hz "
          "controller rate, as elastomer gimbal isolators on multirotors")
 
@@ -77,12 +77,9 @@ class Planar6DofParams:
                        minimum=0.0, strict=False)
     c_theta: float = param(0.026, "N*m*s/rad", "mount torsional damping (zeta ~0.1)",
                            minimum=0.0, strict=False)
-    g: float = param(9.81, "m/s^2", "gravitational acceleration (thesis value)", minimum=0.0)
-    tau_motor: float = param(0.02, "s", "rotor thrust time constant, 0 = ideal (between the "
-                             f"12.5 ms up / 25 ms down constants of the {IRIS})",
-                             minimum=0.0, strict=False)
-    f_max: float = param(14.14, "N", "maximum thrust of one side (two iris rotors: "
-                         "2 x 5.84e-6 x 1100^2)", minimum=0.0)
+    g: float = gravity()
+    tau_motor: float = motor_lag()
+    f_max: float = side_thrust()
 
 
 STATES = (

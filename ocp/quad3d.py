@@ -19,11 +19,11 @@ import casadi as ca
 import numpy as np
 
 from recoilctl.ocp.actuators import first_order_lag
+from recoilctl.ocp.airframe import IRIS, gravity, motor_lag
 from recoilctl.ocp.model import PlantModel, assemble, parameter_symbols
 from recoilctl.ocp.params import ParameterError, param, validate
 from recoilctl.ocp.signals import Signal
 
-IRIS = "PX4 SITL iris model (Tools/sitl_gazebo/models/iris/iris.sdf)"
 
 
 @dataclass(frozen=True)
@@ -52,10 +52,8 @@ class Quad3dParams:
                        minimum=0.0)
     Izz: float = param(0.0567, "kg*m^2", f"yaw inertia: iris 0.055225 ({IRIS}) + launcher "
                        "about its own axis ~0.0015", minimum=0.0)
-    g: float = param(9.81, "m/s^2", "gravitational acceleration (thesis value)", minimum=0.0)
-    tau_motor: float = param(0.02, "s", "rotor time constant on the squared speed, 0 = ideal "
-                             f"(between the 12.5 ms up / 25 ms down constants of the {IRIS})",
-                             minimum=0.0, strict=False)
+    g: float = gravity()
+    tau_motor: float = motor_lag("rotor squared-speed")
     gamma_max: float = param(1100.0 ** 2, "rad^2/s^2", "largest squared rotor speed "
                              f"({IRIS} maxRotVelocity 1100 rad/s)", minimum=0.0)
     launcher_position: tuple[float, float, float] = param(

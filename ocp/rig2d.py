@@ -22,11 +22,11 @@ import casadi as ca
 import numpy as np
 
 from recoilctl.ocp.actuators import first_order_lag
+from recoilctl.ocp.airframe import IRIS, gravity, motor_lag, side_thrust
 from recoilctl.ocp.model import PlantModel, assemble, parameter_symbols
 from recoilctl.ocp.params import ParameterError, param, validate
 from recoilctl.ocp.signals import Signal
 
-IRIS = "PX4 SITL iris model (Tools/sitl_gazebo/models/iris/iris.sdf)"
 BEAM = ("1 m 6061 aluminium flat bar, 25 mm x 6 mm, bent about its weak axis (assumed: the "
         "thesis gives no dimensions)")
 
@@ -52,12 +52,9 @@ class Rig2dParams:
                      minimum=0.0, strict=False)
     k_cantilever: float = param(93.0, "N/m", f"cantilever tip stiffness 3EI/l^3 ({BEAM})",
                                 minimum=0.0)
-    g: float = param(9.81, "m/s^2", "gravitational acceleration (thesis value)", minimum=0.0)
-    tau_motor: float = param(0.02, "s", "rotor thrust time constant, 0 = ideal (between the "
-                             f"12.5 ms up / 25 ms down constants of the {IRIS})",
-                             minimum=0.0, strict=False)
-    f_max: float = param(14.14, "N", "maximum thrust of one rotor pair (two iris rotors: "
-                         "2 x 5.84e-6 x 1100^2)", minimum=0.0)
+    g: float = gravity()
+    tau_motor: float = motor_lag()
+    f_max: float = side_thrust()
     hover_thrust: float = param(21.39, "N", "trim total thrust F1 + F2: the weight of the "
                                 "2.18 kg airframe and launcher, as if hovering", minimum=0.0,
                                 strict=False)
