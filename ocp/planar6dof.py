@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from recoilctl.ocp import planar3dof
 from recoilctl.ocp.actuators import first_order_lag
 from recoilctl.ocp.airframe import IRIS, gravity, motor_lag, side_thrust
 from recoilctl.ocp.model import PlantModel, assemble, parameter_symbols
@@ -96,10 +97,7 @@ STATES = (
     Signal("y_pld_dot", "m/s", "launcher vertical velocity"),
     Signal("phi_dot", "rad/s", "launcher pitch rate"),
 )
-CONTROLS = (
-    Signal("F1", "N", "thrust of rotor 1 (rear, lever L1)"),
-    Signal("F2", "N", "thrust of rotor 2 (front, lever L2)"),
-)
+CONTROLS = planar3dof.CONTROLS
 DISTURBANCES = (
     Signal("F5", "N", "recoil force on the launcher along its barrel axis (cos phi, sin phi)"),
 )
