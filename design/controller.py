@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 
+import casadi as ca
 import numpy as np
 
 from recoilctl.design.gains import GainTable
@@ -35,10 +36,18 @@ class Controller(ABC):
         Commands it returns.
     internal_states : tuple of Signal
         Its own states.
+    law : casadi.Function, optional
+        The design's closed-form continuous law ``(x, z) -> (u, z_dot)``, when it has one
+        (:attr:`law`).
+    attitude_states : tuple of str, optional
+        The attitude states the design aims (:attr:`attitude_states`); default the Euler
+        angles among ``states``.
     """
 
     def __init__(self, *, kind: str, rate_hz: float, states: tuple[Signal, ...],
-                 controls: tuple[Signal, ...], internal_states: tuple[Signal, ...] = ()):
+                 controls: tuple[Signal, ...], internal_states: tuple[Signal, ...] = (),
+                 law: ca.Function | None = None,
+                 attitude_states: tuple[str, ...] | None = None):
         if not (isinstance(rate_hz, (int, float)) and np.isfinite(rate_hz) and rate_hz > 0):
             raise ControllerError(f"rate_hz must be a positive number (got {rate_hz!r})")
         self._kind = kind
@@ -46,6 +55,9 @@ class Controller(ABC):
         self._states = states
         self._controls = controls
         self._internal_states = internal_states
+        self._law = law
+        self._attitude_states = attitude_states if attitude_states is not None else tuple(
+            n for n in ("phi", "theta", "psi") if n in [s.name for s in states])
         self._z = self.initial_internal()
 
     @property
@@ -74,6 +86,17 @@ class Controller(ABC):
         return self._internal_states
 
     @property
+    def law(self) -> ca.Function | None:
+        """The closed-form law ``(x, z) -> (u, z_dot)`` (CasADi), or None.
+
+        Designs with a law (PID, PD, state feedback) are linearised in closed loop through it
+        (:func:`recoilctl.linearize.linearize`) and checked for stability before they are
+        simulated; a design whose command comes from an online optimisation (the MPC) has
+        none and is judged by simulation alone.
+        """
+        return self._law
+
+    @property
     def internal(self) -> np.ndarray:
         """Current internal state (a copy)."""
         return self._z.copy()
@@ -81,7 +104,7 @@ class Controller(ABC):
     @property
     def attitude_states(self) -> tuple[str, ...]:
         """Names of the attitude states the design aims (``theta``; ``phi, theta, psi``)."""
-        return tuple(n for n in ("phi", "theta", "psi") if n in [s.name for s in self._states])
+        return self._attitude_states
 
     def attitude_command(self, x: np.ndarray, z: np.ndarray) -> np.ndarray:
         """Attitude the design asks of its inner loop at state ``(x, z)`` [rad].

@@ -1,9 +1,13 @@
-"""Gain tables: every gain of a design with what it multiplies and its unit."""
+"""Gain tables: every gain of a design with what it multiplies and its unit, and the matrix
+gains (``K[row,col]``) gathered into named matrices."""
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
 
 
 @dataclass(frozen=True)
@@ -61,3 +65,64 @@ class GainTable:
         return {"design": self.design, "rate_hz": self.rate_hz,
                 "gains": [vars(g).copy() for g in self.gains],
                 "operating_point": self.operating_point, "extra": self.extra}
+
+
+class ExportError(ValueError):
+    """A gain table cannot be exported or read back as asked."""
+
+
+MATRIX_ENTRY = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)\[([^,\[\]]+),([^,\[\]]+)\]")
+"""A matrix gain's name: ``name[row,col]``."""
+
+
+@dataclass(frozen=True)
+class GainMatrix:
+    """The ``name[row,col]`` gains of a table as one matrix.
+
+    Parameters
+    ----------
+    name : str
+        Matrix name (``K``, ``K_fallback``).
+    rows, cols : tuple of str
+        Row names (controls) and column names (states, integrators), in table order.
+    values : numpy.ndarray
+        ``(len(rows), len(cols))`` entries, each in its gain's unit.
+    units : tuple of tuple of str
+        Unit of each entry.
+    """
+
+    name: str
+    rows: tuple[str, ...]
+    cols: tuple[str, ...]
+    values: np.ndarray
+    units: tuple[tuple[str, ...], ...]
+
+
+def gain_matrices(table: GainTable) -> dict[str, GainMatrix]:
+    """Gather the gains named ``name[row,col]`` into matrices, rows and columns in table order.
+
+    Raises
+    ------
+    ExportError
+        When a matrix misses an entry or has one twice.
+    """
+    entries: dict[str, dict[tuple[str, str], Gain]] = {}
+    for g in table.gains:
+        match = MATRIX_ENTRY.fullmatch(g.name)
+        if match:
+            name, row, col = match.groups()
+            if (row, col) in entries.setdefault(name, {}):
+                raise ExportError(f"gain {g.name} appears twice")
+            entries[name][(row, col)] = g
+    out = {}
+    for name, cells in entries.items():
+        rows = tuple(dict.fromkeys(r for r, _ in cells))
+        cols = tuple(dict.fromkeys(c for _, c in cells))
+        missing = [f"{name}[{r},{c}]" for r in rows for c in cols if (r, c) not in cells]
+        if missing:
+            raise ExportError(f"matrix gain {name} is incomplete: no {', '.join(missing)}")
+        out[name] = GainMatrix(
+            name=name, rows=rows, cols=cols,
+            values=np.array([[cells[r, c].value for c in cols] for r in rows], dtype=float),
+            units=tuple(tuple(cells[r, c].unit for c in cols) for r in rows))
+    return out

@@ -72,18 +72,20 @@ class StateFeedback(Controller):
         Clip commands to the bounds.
     extra : Mapping
         Design data for the gain table (weights, Riccati solution, poles), JSON-safe.
+    attitude_states : tuple of str, optional
+        The aimed states (the plant's :attr:`~recoilctl.ocp.model.PlantModel.aim`).
     """
 
     def __init__(self, *, kind: str, rate_hz: float, states: tuple[Signal, ...],
                  controls: tuple[Signal, ...], internal_states: tuple[Signal, ...],
                  gain: np.ndarray, law: ca.Function, operating_point: OperatingPoint,
                  u_min: np.ndarray, u_max: np.ndarray, saturate: bool,
-                 extra: Mapping[str, Any]):
+                 extra: Mapping[str, Any], attitude_states: tuple[str, ...] | None = None):
         super().__init__(kind=kind, rate_hz=rate_hz, states=states, controls=controls,
-                         internal_states=internal_states)
+                         internal_states=internal_states, law=law,
+                         attitude_states=attitude_states)
         self._gain = np.array(gain, dtype=float)
         self._gain.setflags(write=False)
-        self.law = law
         self.operating_point = operating_point
         self.saturate = saturate
         self.extra = MappingProxyType(dict(extra))
@@ -251,11 +253,12 @@ def state_feedback(model: PlantModel, op: OperatingPoint, lin: LinearModel, *, k
     y_ref = np.asarray(model.h(op.x, op.u, d0, model.p), dtype=float).ravel()
     y = model.h(x, u, d0, model.p)
     z_dot = ca.vertcat(*(y[i] - y_ref[i] for i in index)) if index else ca.SX(0, 1)
-    law = ca.Function(kind, [x, z], [u, z_dot], ["x", "z"], ["u", "z_dot"])
+    law = ca.Function("state_feedback", [x, z], [u, z_dot], ["x", "z"], ["u", "z_dot"])
     return StateFeedback(kind=kind, rate_hz=rate_hz, states=model.states,
                          controls=model.controls, internal_states=internal,
                          gain=gain, law=law, operating_point=op, u_min=model.u_min,
-                         u_max=model.u_max, saturate=saturate, extra=extra)
+                         u_max=model.u_max, saturate=saturate, extra=extra,
+                         attitude_states=model.aim)
 
 
 def integrators(lin: LinearModel, integral: tuple[str, ...]) -> tuple[Signal, ...]:

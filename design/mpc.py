@@ -253,7 +253,7 @@ def mpc(model: PlantModel, op: OperatingPoint, *, rate_hz: float, horizon: int,
     # and thrusts (~10 N) then condition alike.
     su = (hi - lo) / 2
     cp = pointing_rows(model)
-    att = [model.state_index(a) for a in ("phi", "theta", "psi") if a in model.state_names()]
+    att = [model.state_index(a) for a in model.aim]
     g = np.eye(model.nx)[att] if bound is not None else np.zeros((0, model.nx))
     stage = np.repeat(q[None], horizon, axis=0)
     stage[-1] = terminal

@@ -71,7 +71,8 @@ class MPCController(Controller):
         internal = tuple(Signal(f"{c.name}_prev", c.unit, f"previous command {c.name}")
                          for c in model.controls)
         super().__init__(kind="mpc", rate_hz=rate_hz, states=model.states,
-                         controls=model.controls, internal_states=internal)
+                         controls=model.controls, internal_states=internal,
+                         attitude_states=model.aim)
         self.operating_point = op
         self._x_trim = np.asarray(op.x, dtype=float)
         self._phases = phases

@@ -65,9 +65,8 @@ class QuadPD(Controller):
                  controls: tuple[Signal, ...], law: ca.Function, setpoint: Mapping[str, float],
                  operating_point: OperatingPoint, u_min: np.ndarray, u_max: np.ndarray,
                  saturate: bool):
-        super().__init__(kind="pd", rate_hz=rate_hz, states=states, controls=controls)
+        super().__init__(kind="pd", rate_hz=rate_hz, states=states, controls=controls, law=law)
         self.gains = MappingProxyType(dict(gains))
-        self.law = law
         self.setpoint = MappingProxyType(dict(setpoint))
         self.operating_point = operating_point
         self.saturate = saturate

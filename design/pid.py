@@ -70,9 +70,8 @@ class PlanarPID(Controller):
                  u_min: np.ndarray, u_max: np.ndarray, settings: PIDSettings,
                  attitude: ca.Function):
         super().__init__(kind="pid", rate_hz=rate_hz, states=states, controls=controls,
-                         internal_states=internal_states)
+                         internal_states=internal_states, law=law)
         self.gains = MappingProxyType(dict(gains))
-        self.law = law
         self.setpoint = MappingProxyType(dict(setpoint))
         self.operating_point = operating_point
         self.settings = settings

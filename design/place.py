@@ -6,16 +6,19 @@ sampled loop has exactly the requested continuous-equivalent poles; ``discrete=F
 them for :math:`(A, B)` and samples the resulting continuous law.
 
 Placement with several inputs is not unique; ``control.place`` (``scipy.signal.place_poles``,
-Kautsky–Nichols–Van Dooren / Tits–Yang) picks the gain that makes the closed-loop eigenvector
-matrix :math:`V` best conditioned. :math:`\\kappa(V)` bounds how far the poles move under a
-perturbation of the loop (Bauer–Fike), so it is reported with :math:`\\|K\\|_2` as the gain's
-sensitivity.
+Tits–Yang, a refinement of Kautsky–Nichols–Van Dooren) picks the gain that makes the
+closed-loop eigenvector matrix :math:`V` best conditioned. :math:`\\kappa(V)` bounds how far the
+poles move under a perturbation of the loop (Bauer–Fike), so it is reported with
+:math:`\\|K\\|_2` as the gain's sensitivity. That conditioning iteration may stop at its
+iteration limit (scipy then warns) although the poles are placed; ``place`` keeps the library's
+warnings from the console and reports them as notes in the gain table instead.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Sequence
+import warnings
+from typing import Any, Sequence
 
 import control
 import numpy as np
@@ -31,6 +34,15 @@ from recoilctl.ocp.signals import names
 from recoilctl.ocp.trim import OperatingPoint
 
 CONJUGATE_TOL = 1e-9
+PLACED_TOL = 1e-6
+"""Largest relative pole error of a well-conditioned placement; beyond the tolerance of
+:func:`placed_tolerance` the design is refused."""
+EIGENVALUE_ACCURACY = 1e-13
+"""Relative accuracy of a computed eigenvalue per unit of eigenvector condition number (a few
+hundred machine epsilons): by Bauer-Fike, the poles of a loop with eigenvector matrix V are
+computable only to about this times kappa_2(V)."""
+UNCONVERGED = "Convergence was not reached"
+"""Start of ``scipy.signal.place_poles``'s warning that the conditioning iteration stopped."""
 
 
 def _requested(poles: Sequence[complex], n: int) -> np.ndarray:
@@ -56,6 +68,37 @@ def _pole_error(achieved: np.ndarray, target: np.ndarray) -> float:
     distance = np.abs(achieved[:, None] - target[None, :])
     rows, cols = linear_sum_assignment(distance)
     return float(np.max(distance[rows, cols] / np.maximum(np.abs(target[cols]), 1e-300)))
+
+
+def _gain(a: np.ndarray, b: np.ndarray, target: np.ndarray
+          ) -> tuple[np.ndarray, list[warnings.WarningMessage]]:
+    """``control.place``'s gain and the warnings it raised, kept from the console."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        k = np.asarray(control.place(a, b, target))
+    return k, caught
+
+
+def _notes(caught: list[warnings.WarningMessage], pole_error: float, condition: float
+           ) -> dict[str, Any]:
+    """``robustness_converged`` and one ``notes`` line per warning of ``control.place``."""
+    converged, notes = True, []
+    for w in caught:
+        message = " ".join(str(w.message).split())
+        if message.startswith(UNCONVERGED):
+            converged = False
+            notes.append(f"placement achieved (largest relative pole error {pole_error:.2g}); "
+                         f"the robustness iteration (Tits-Yang, scipy.signal.place_poles) did "
+                         f"not converge, kappa_2(V) = {condition:.2g}")
+        else:
+            notes.append(f"control.place warned ({w.category.__name__}): {message}")
+    return {"robustness_converged": converged, "notes": notes}
+
+
+def placed_tolerance(condition: float) -> float:
+    """Largest relative pole error still counted as placed, for eigenvector condition number
+    ``condition``: :data:`PLACED_TOL`, or what the eigenvalues can be computed to."""
+    return max(PLACED_TOL, EIGENVALUE_ACCURACY * condition)
 
 
 def place(model: PlantModel, op: OperatingPoint, *, poles: Sequence[complex], rate_hz: float,
@@ -92,13 +135,16 @@ def place(model: PlantModel, op: OperatingPoint, *, poles: Sequence[complex], ra
         Kind ``"place"``; ``extra`` holds the requested ``poles`` (s-plane), the
         ``target_poles`` and achieved ``closed_loop_poles`` (z-plane when ``discrete``),
         ``pole_error`` (largest relative distance between the two), ``eigenvector_condition``
-        :math:`\\kappa_2(V)` and ``gain_norm`` :math:`\\|K\\|_2`.
+        :math:`\\kappa_2(V)`, ``gain_norm`` :math:`\\|K\\|_2`, ``robustness_converged``
+        (whether the conditioning iteration reached its tolerance) and ``notes`` (one line
+        per warning of ``control.place``, which does not reach the console).
 
     Raises
     ------
     ControllerError
         For a wrong number of poles, unpaired complex poles, a pole repeated more often than
-        there are inputs, an uncontrollable :math:`(A, B)` pair or a non-positive rate.
+        there are inputs, an uncontrollable :math:`(A, B)` pair, a placement that misses the
+        poles by more than :func:`placed_tolerance` (relative), or a non-positive rate.
     """
     if not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and rate_hz > 0):
         raise ControllerError(f"rate_hz must be a positive number (got {rate_hz!r})")
@@ -115,14 +161,21 @@ def place(model: PlantModel, op: OperatingPoint, *, poles: Sequence[complex], ra
                               f"{', '.join(names(lin.inputs))} cannot move the mode(s) "
                               f"{describe_modes(stuck, lin.states, discrete)}")
     try:
-        k = np.asarray(control.place(a, b, target))
+        k, caught = _gain(a, b, target)
     except ValueError as err:
         raise ControllerError(f"place: cannot place {requested.tolist()} ({err})") from None
     achieved, vectors = np.linalg.eig(a - b @ k)
+    pole_error = _pole_error(achieved, target)
+    condition = float(np.linalg.cond(vectors))
+    if pole_error > placed_tolerance(condition):
+        raise ControllerError(f"place: the closed loop misses the requested poles (largest "
+                              f"relative error {pole_error:.2g}, kappa_2(V) = {condition:.2g}); "
+                              "they are too close together or too far from the plant's for "
+                              "these inputs")
     extra = {"discrete": discrete, "saturate": saturate, "poles": poles_data(requested),
              "target_poles": poles_data(target), "closed_loop_poles": poles_data(achieved),
-             "pole_error": _pole_error(achieved, target),
-             "eigenvector_condition": float(np.linalg.cond(vectors)),
-             "gain_norm": float(np.linalg.norm(k, 2))}
+             "pole_error": pole_error, "eigenvector_condition": condition,
+             "gain_norm": float(np.linalg.norm(k, 2)),
+             **_notes(caught, pole_error, condition)}
     return state_feedback(model, op, lin, kind="place", gain=k, integral=(), rate_hz=rate_hz,
                           saturate=saturate, extra=extra)

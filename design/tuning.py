@@ -4,7 +4,8 @@
 :math:`I_{eq}\\ddot\\theta + c_{eq}\\dot\\theta + k_{eq}\\theta = \\tau` over a gain grid;
 :func:`fit_relationship` fits an affine law to it (step 4), :func:`pick_gains` chooses a
 stiffness and the critical damping and inverts the law (steps 5-6), :func:`confirm` checks the
-result on the linear and the nonlinear closed loop, and :func:`tune` runs all of it.
+result on the linear closed loop, and :func:`tune` runs all of it. The check on the nonlinear
+model is validation's (:func:`recoilctl.validate.confirm.confirm_nonlinear`).
 """
 
 from __future__ import annotations
@@ -24,22 +25,13 @@ from recoilctl.linearize.second_order import (MAX_SAMPLES, FitError, SecondOrder
                                               dominant_pair, fit_least_squares,
                                               fit_log_decrement)
 from recoilctl.linearize.transfer import TransferEntry, impulse, transfer_matrix
-from recoilctl.ocp.launcher import preset
 from recoilctl.ocp.model import PlantModel
-from recoilctl.ocp.mount import recoil_input
-from recoilctl.ocp.recoil import Pulse
-from recoilctl.ocp.signals import index_of
 from recoilctl.ocp.trim import OperatingPoint
-from recoilctl.validate.scenario import Scenario
-from recoilctl.validate.simulate import simulate
 
 BANDWIDTH_FRACTION = 0.25
 """Default target :math:`\\omega_n` as a fraction of the motor-lag corner :math:`1/\\tau_m`."""
 MAX_RECORD = 10.0
-"""Longest nonlinear record :func:`confirm` simulates after the shot [s]."""
-SHOT_LAUNCHER = "thesis-32acp"
-SHOT_OFFSET = 0.05
-"""Default shot of :func:`confirm`: the thesis pistol 5 cm below the centre of mass [m]."""
+"""Longest response record the confirmation fits [s]."""
 
 
 class TuningError(ValueError):
@@ -324,7 +316,8 @@ def _fit_dict(fit: SecondOrderFit | None) -> dict[str, Any] | None:
 
 @dataclass(frozen=True)
 class Confirmation:
-    """The chosen gains checked on the linear and on the nonlinear closed loop.
+    """The chosen gains checked on the linear and (:mod:`recoilctl.validate.confirm`) on the
+    nonlinear closed loop.
 
     Parameters
     ----------
@@ -338,9 +331,12 @@ class Confirmation:
         Eq. (3.10) fits of the linearised channel (exact pair; fits of its impulse response).
     nonlinear_least_squares, nonlinear_log_decrement : SecondOrderFit or None
         Fits of the nonlinear sampled loop's output after one shot, per unit of the shot's
-        channel impulse (so ``gain`` compares with the linear one).
-    shot_impulse : float
-        Impulse the shot delivers to the channel input [input unit * s].
+        channel impulse (so ``gain`` compares with the linear one); None until checked.
+    shot_impulse : float or None
+        Impulse the shot delivers to the channel input [input unit * s]; None until checked.
+    record_s : float
+        Response record the nonlinear check simulates after the shot [s]: the linear fits'
+        record, at most :data:`MAX_RECORD`.
     notes : tuple of str
         Why a fit is missing.
     """
@@ -351,9 +347,10 @@ class Confirmation:
     linear_dominant: SecondOrderFit | None
     linear_least_squares: SecondOrderFit | None
     linear_log_decrement: SecondOrderFit | None
-    nonlinear_least_squares: SecondOrderFit | None
-    nonlinear_log_decrement: SecondOrderFit | None
-    shot_impulse: float
+    nonlinear_least_squares: SecondOrderFit | None = None
+    nonlinear_log_decrement: SecondOrderFit | None = None
+    shot_impulse: float | None = None
+    record_s: float = MAX_RECORD
     notes: tuple[str, ...] = ()
 
     def as_dict(self) -> dict[str, Any]:
@@ -367,22 +364,16 @@ class Confirmation:
 
 
 def confirm(model: PlantModel, op: OperatingPoint, gains: Mapping[str, float], *,
-            channel: tuple[str, str] = ("tau", "theta"), rate_hz: float = 250.0,
-            nonlinear: bool = True, pulse: Pulse | None = None,
-            recoil: np.ndarray | None = None) -> Confirmation:
-    """Check the damping of ``gains`` on the linearised channel and on the nonlinear model.
+            channel: tuple[str, str] = ("tau", "theta"), rate_hz: float = 250.0
+            ) -> Confirmation:
+    """Check the damping of ``gains`` on the linearised channel.
 
-    Linear: the closed-loop channel's exact dominant pair, and least-squares and
+    The closed-loop channel's exact dominant pair, and least-squares and
     logarithmic-decrement fits of its impulse response (as
     :func:`recoilctl.linearize.second_order`, but also for a first-order dominated channel,
     which has no pair) over :func:`recoilctl.design.sweep.record_lengths` at 10 samples per
-    time constant of the fastest pole (``time_grid``'s record grows without bound as
-    :math:`\\zeta \\to 1^-`).
-    Nonlinear: one shot at ``t = 0`` through :func:`recoilctl.validate.simulate.simulate`
-    (sampled PID at ``rate_hz``, actuator limits), then Eq. (3.10) fitted by least squares and
-    by logarithmic decrement to the output's deviation from trim after the pulse, timed from
-    the pulse's midpoint (an impulse to within a fraction of a millisecond), over the same
-    record up to ``MAX_RECORD``.
+    time constant of the fastest pole
+    (``time_grid``'s record grows without bound as :math:`\\zeta \\to 1^-`).
 
     Parameters
     ----------
@@ -393,49 +384,15 @@ def confirm(model: PlantModel, op: OperatingPoint, gains: Mapping[str, float], *
     channel : tuple of str
         ``(disturbance input, output state)``.
     rate_hz : float
-        Controller sample rate [Hz].
-    nonlinear : bool
-        Run the nonlinear check.
-    pulse : Pulse, optional
-        Recoil pulse; default the ``SHOT_LAUNCHER`` preset's.
-    recoil : numpy.ndarray, optional
-        Disturbance per newton of recoil; default only the channel input's entry of
-        :func:`recoilctl.ocp.mount.recoil_input` at ``SHOT_OFFSET`` (for ``planar3dof`` a
-        pure torque shot of 0.05 m times the recoil, the channel the sweep analysed). Pass the
-        whole ``recoil_input(model, offset=...)`` for the full shot.
+        Controller sample rate [Hz] (of the nonlinear check that may follow).
     """
     controller = planar_pid(model, op, gains=gains, rate_hz=rate_hz)
     entry = transfer_matrix(linearize(model, op, controller=controller)).entry(*channel)
-    j = index_of(model.disturbances, channel[0])
-    if recoil is None:
-        recoil = np.zeros(model.nd)
-        recoil[j] = recoil_input(model, offset=SHOT_OFFSET)[j]
-    pulse = preset(SHOT_LAUNCHER).pulse() if pulse is None else pulse
-    shot = float(recoil[j]) * pulse.impulse
     fits, record, notes = _linear_fits(entry)
-    record = min(record, MAX_RECORD)
-    nl: list[SecondOrderFit | None] = [None, None]
-    if nonlinear and shot == 0.0:
-        notes.append(f"nonlinear: the shot gives no {channel[0]} impulse")
-    elif nonlinear:
-        scenario = Scenario(t_end=pulse.duration + record, output_dt=record / 4000.0, x0=op.x,
-                            pulse=pulse, recoil_input=np.asarray(recoil, float), shots=(0.0,))
-        traj = simulate(model, controller, scenario)
-        after = traj.t >= pulse.duration
-        y = (traj.state(channel[1])[after] - op.x[model.state_index(channel[1])]) / shot
-        if traj.info["diverged"] is not None:
-            notes.append(f"nonlinear: diverged at t = {traj.info['diverged']:.4g} s")
-        else:
-            t = traj.t[after] - 0.5 * pulse.duration
-            nl = [fit_least_squares(t, y), fit_log_decrement(t, y)]
-            if nl[1] is None:
-                notes.append("nonlinear: no decaying oscillation for the logarithmic "
-                             "decrement")
     return Confirmation(gains=MappingProxyType(dict(gains)), channel=tuple(channel),
                         rate_hz=float(rate_hz), linear_dominant=fits[0],
                         linear_least_squares=fits[1], linear_log_decrement=fits[2],
-                        nonlinear_least_squares=nl[0], nonlinear_log_decrement=nl[1],
-                        shot_impulse=shot, notes=tuple(notes))
+                        record_s=min(record, MAX_RECORD), notes=tuple(notes))
 
 
 def _linear_fits(entry: TransferEntry) -> tuple[list[SecondOrderFit | None], float, list[str]]:
@@ -510,9 +467,8 @@ def tune(model: PlantModel, op: OperatingPoint, *, base_gains: Mapping[str, floa
          kp_values: Sequence[float], kd_values: Sequence[float], zeta: float = 1.0,
          wn: float | None = None, k_eq: float | None = None,
          channel: tuple[str, str] = ("tau", "theta"), method: str = "exact",
-         open_loops: tuple[str, ...] = (), rate_hz: float = 250.0,
-         nonlinear: bool = True) -> TuningResult:
-    """Thesis §3.2 steps 1-6: sweep, relationship, critical damping, gains, confirmation.
+         open_loops: tuple[str, ...] = (), rate_hz: float = 250.0) -> TuningResult:
+    """Thesis §3.2 steps 1-6: sweep, relationship, critical damping, gains, linear confirmation.
 
     Parameters
     ----------
@@ -526,7 +482,7 @@ def tune(model: PlantModel, op: OperatingPoint, *, base_gains: Mapping[str, floa
         Axes (``"x"``, ``"y"``) whose gains are zeroed for steps 1-4, e.g. ``("x",)`` to tune
         the attitude loop alone (the x loop otherwise supplies the channel's dominant pair);
         the chosen gains then go into the full ``base_gains`` for the confirmation.
-    rate_hz, nonlinear
+    rate_hz
         As :func:`confirm`.
 
     Raises
@@ -544,6 +500,6 @@ def tune(model: PlantModel, op: OperatingPoint, *, base_gains: Mapping[str, floa
     choice = pick_gains(rel, zeta=zeta, wn=wn, k_eq=k_eq)
     gains = MappingProxyType({**base_gains, "kp_theta": choice.gains["kp_theta"],
                               "kd_theta": choice.gains["kd_theta"]})
-    check = confirm(model, op, gains, channel=channel, rate_hz=rate_hz, nonlinear=nonlinear)
+    check = confirm(model, op, gains, channel=channel, rate_hz=rate_hz)
     return TuningResult(sweep=result, relationship=rel, choice=choice, gains=gains,
                         open_loops=tuple(open_loops), confirmation=check)

@@ -15,10 +15,14 @@ from recoilctl.ocp.trim import OperatingPoint
 
 
 class FeedbackLaw(Protocol):
-    """What :func:`linearize` needs of a controller: a symbolic law and its internal states."""
+    """What :func:`linearize` needs of a controller: a symbolic law and its internal states.
+
+    ``law`` is ``(x, z) -> (u, z_dot)``, or None for a design without a closed-form law (an
+    MPC), which cannot be linearised in closed loop.
+    """
 
     internal_states: tuple[Signal, ...]
-    law: ca.Function  # (x, z) -> (u, z_dot)
+    law: ca.Function | None
 
 
 @dataclass(frozen=True)
@@ -114,6 +118,9 @@ def linearize(model: PlantModel, op: OperatingPoint, *, controller: FeedbackLaw 
                            states=model.states, inputs=model.controls,
                            disturbances=model.disturbances, outputs=model.outputs,
                            operating_point=op, plant=model.name)
+    if controller.law is None:
+        raise ValueError(f"{getattr(controller, 'kind', 'the controller')} has no closed-form "
+                         "law to close the loop with; linearise the plant open loop")
     z = ca.SX.sym("z", len(controller.internal_states))
     u_law, z_dot = controller.law(x, z)
     xdot = ca.vertcat(model.f(x, u_law, d, model.p), z_dot)

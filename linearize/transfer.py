@@ -3,6 +3,49 @@
 The *full* form of an entry is what MATLAB's ``tf(ss)`` prints (thesis Fig. 3.14): the common
 denominator is the characteristic polynomial of ``A``. The *minimal* form cancels the pole-zero
 pairs of modes the entry cannot see (e.g. the decoupled height loop in the pitch channel).
+
+**Rounding noise.** :math:`\\det(sI - A) = \\sum_{k=0}^{n} a_k s^{n-k}` is expanded from the
+eigenvalues, which LAPACK returns exact for :math:`\\tilde A + E`, :math:`\\tilde A = T^{-1} A T`
+balanced (``scipy.linalg.matrix_balance``), :math:`\\lVert E \\rVert_2` a few
+:math:`\\epsilon\\,\\omega`, :math:`\\omega = \\lVert \\tilde A \\rVert_2` [1/s]. What that does
+to :math:`a_k` depends on :math:`k`: to first order
+:math:`\\delta a_k = -\\operatorname{tr}(B_{k-1} E)` with
+:math:`\\operatorname{adj}(sI - A) = \\sum_k B_{k-1} s^{n-k}` (Jacobi's formula), and a multiple
+root at :math:`s = 0` (integrators, a Jordan chain of length :math:`m`) scatters into roots of
+size :math:`\\epsilon^{1/m}\\omega` whose products fill the trailing coefficients. Each
+coefficient's noise scale is therefore measured, first order and beyond, with perturbations
+of size ``coeff_tol`` (far above :math:`\\epsilon`):
+
+.. math::
+    \\sigma_k = \\max_{t=1..P} \\bigl| a_k(\\tilde A + E_t) - a_k(A) \\bigr|,\\quad
+    \\lVert E_t \\rVert_2 = \\mathtt{coeff\\_tol}\\,\\omega,\\qquad
+    a_k \\leftarrow 0 \\ \\text{if}\\ |a_k| \\le \\sigma_k,
+
+:math:`E_t` :data:`PROBES` seeded Gaussian directions. :math:`a_0 = 1` never moves: the monic
+leading coefficient is never cut. Over the plants and thesis models the kept coefficients
+stand above :math:`6\\cdot10^4\\sigma_k`, the cut ones below :math:`5\\cdot10^{-6}\\sigma_k`
+(planar6dof: a stiff mount beside six rigid-body integrators, coefficients spanning
+:math:`10^{15}`). A scale fixed by :math:`\\omega` alone cannot do this: against
+:math:`\\binom{n}{k}\\omega^k`, the largest :math:`|a_k|` of any spectrum within
+:math:`\\omega`, quad3d's last coefficient (drag poles at 0.11 1/s beside lag poles at 50 1/s)
+is :math:`10^{-12}` of it, barely above that scale's worst-case noise, about :math:`n\\epsilon`.
+
+**Numerators.** With relative degree :math:`r`, leading Markov parameter
+:math:`h = c A^{r-1} b` (the first :math:`c A^m b` above ``coeff_tol`` times its rounding
+bound :math:`|c|\\,|A|^m |b|`) and the zero-dynamics matrix :math:`A_K = A - b\\, c A^r / h`,
+the matrix determinant lemma gives
+
+.. math::
+    \\det(sI - A_K) = \\det(sI - A)\\bigl(1 + c A^r (sI - A)^{-1} b / h\\bigr)
+                    = s^r N(s) / h,\\qquad N(s) = c \\operatorname{adj}(sI - A)\\, b:
+
+:math:`N` is :math:`h` times a characteristic polynomial, last :math:`r` coefficients dropped,
+cut by the same rule. :math:`A_K` is formed in :math:`A`'s balanced coordinates, where it stays
+about as well scaled as :math:`\\tilde A` (balanced afresh it need not), with the entries of it
+and of :math:`c A^r` at most ``coeff_tol`` times their rounding bounds set to zero. ``scipy.signal.ss2tf``'s
+:math:`\\det(sI - A + bc) - \\det(sI - A)` instead buries a weak channel's leading
+coefficients (quad3d's squared rotor speed -> height) in the two determinants' noise. A
+feedthrough adds :math:`d \\det(sI - A)`.
 """
 
 from __future__ import annotations
@@ -11,14 +54,17 @@ from dataclasses import dataclass
 
 import control
 import numpy as np
-import scipy.signal
+import scipy.linalg
 
 from recoilctl.linearize.linear_model import LinearModel
 from recoilctl.ocp.signals import Signal, index_of
 
 COEFF_TOL = 1e-10
-"""Coefficients at most this times the polynomial's scale are rounding noise (see
-:func:`transfer_matrix`); ss2tf leaves noise of a few 1e-15 of that scale."""
+"""Relative size of the perturbations that tell rounding noise from coefficients (module
+docstring); the eigensolver's own backward error is a few 1e-16."""
+PROBES = 3
+"""Number of pseudo-random perturbations per characteristic polynomial (seeded: the result is
+reproducible)."""
 
 
 @dataclass(frozen=True)
@@ -122,41 +168,58 @@ class TransferMatrix:
         return self.entries[i * len(lin.inputs) + j]
 
 
-def _strip(coeffs: np.ndarray) -> np.ndarray:
-    """Drop leading zero coefficients (keeping one for the zero polynomial)."""
-    nz = np.flatnonzero(coeffs)
-    return coeffs[nz[0]:] if nz.size else np.zeros(1)
+def _poly(a: np.ndarray) -> np.ndarray:
+    """Coefficients of :math:`\\det(sI - A)`, descending, expanded from the eigenvalues."""
+    return np.atleast_1d(np.poly(np.linalg.eigvals(a))).real
 
 
-def _chop(coeffs: np.ndarray, scale: float, tol: float) -> np.ndarray:
-    """Set coefficients at most ``tol * scale`` in magnitude to zero."""
-    return np.where(np.abs(coeffs) <= tol * scale, 0.0, coeffs)
+def _char_poly(a: np.ndarray, coeff_tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Coefficients of :math:`\\det(sI - A)` and their noise scales :math:`\\sigma_k`: the
+    largest change of each under :data:`PROBES` perturbations of the balanced ``A`` of norm
+    ``coeff_tol`` :math:`\\lVert \\tilde A \\rVert_2` (module docstring)."""
+    balanced = scipy.linalg.matrix_balance(a)[0]
+    size = coeff_tol * np.linalg.norm(balanced, 2)
+    coeffs = _poly(a)
+    rng = np.random.default_rng(0)
+    sigma = np.zeros_like(coeffs)
+    for _ in range(PROBES):
+        e = rng.standard_normal(a.shape)
+        moved = _poly(balanced + size / np.linalg.norm(e, 2) * e)
+        sigma = np.maximum(sigma, np.abs(moved - coeffs))
+    return coeffs, sigma
 
 
-def _full_entry(lin: LinearModel, den: np.ndarray, i: int, j: int, coeff_tol: float
-                ) -> Polynomials:
-    b, c, d = lin.B[:, j], lin.C[i, :], float(lin.D[i, j])
-    gain = np.linalg.norm(b) * np.linalg.norm(c)
-    if gain == 0.0:
-        num = d * den
+def _chop(values: np.ndarray, noise: np.ndarray) -> np.ndarray:
+    """Set the values at most their noise in magnitude to zero."""
+    return np.where(np.abs(values) <= noise, 0.0, values)
+
+
+def _numerator(a: np.ndarray, b: np.ndarray, c: np.ndarray, coeff_tol: float) -> np.ndarray:
+    """Numerator :math:`c\\,\\operatorname{adj}(sI - A)\\,b` of a strictly proper channel,
+    from its leading Markov parameter and zero dynamics (module docstring); ``(0.0,)`` for
+    the zero function."""
+    n = a.shape[0]
+    row, row_bound = c, np.abs(c)
+    for relative_degree in range(1, n + 1):
+        lead = row @ b
+        if abs(lead) > coeff_tol * (row_bound @ np.abs(b)):
+            break
+        row, row_bound = row @ a, row_bound @ np.abs(a)
     else:
-        # ss2tf's numerator is det(sI - A + b c) - det(sI - A), so its rounding noise scales
-        # with the coefficients of those polynomials, not with b and c: computing it for unit
-        # b and c makes the noise comparable with the denominator's and the cut scale-free.
-        unit, _ = scipy.signal.ss2tf(lin.A, (b / np.linalg.norm(b))[:, None],
-                                     (c / np.linalg.norm(c))[None, :], np.zeros((1, 1)))
-        unit = unit.ravel()
-        scale = max(np.max(np.abs(unit)), np.max(np.abs(den)))
-        num = gain * _chop(unit, scale, coeff_tol) + d * den
-    return Polynomials(num=tuple(float(v) for v in _strip(num)),
-                       den=tuple(float(v) for v in den))
+        return np.zeros(1)
+    row, row_bound = row @ a, row_bound @ np.abs(a)
+    gain = _chop(row, coeff_tol * row_bound) / lead
+    zero_dynamics = _chop(a - np.outer(b, gain),
+                          coeff_tol * (np.abs(a) + np.outer(np.abs(b), row_bound / abs(lead))))
+    coeffs, sigma = _char_poly(zero_dynamics, coeff_tol)
+    return _chop(lead * coeffs, abs(lead) * sigma)[:n + 1 - relative_degree]
 
 
 def _minimal(full: Polynomials, tol: float | None) -> Polynomials:
     if full.is_zero:
         return Polynomials(num=(0.0,), den=(1.0,))
     # TransferFunction.minreal cancels each zero against the nearest pole within tol; it is
-    # adequate here because _full_entry has already removed the rounding noise that would
+    # adequate here because transfer_matrix has already removed the rounding noise that would
     # otherwise scatter multiple roots at s = 0 (open-loop integrators) apart.
     red = control.tf(list(full.num), list(full.den)).minreal(tol)
     num = np.atleast_1d(red.num_array[0, 0]).astype(float)
@@ -173,8 +236,8 @@ def transfer_matrix(lin: LinearModel, *, tol: float | None = None,
         G_{ij}(s) = c_i (sI - A)^{-1} b_j + d_{ij}
                   = \\frac{N_{ij}(s)}{\\det(sI - A)}
 
-    The full numerators come from ``scipy.signal.ss2tf``; the minimal forms from
-    ``control.TransferFunction.minreal``.
+    The full forms are computed and rounding noise is cut as the module docstring derives;
+    the minimal forms come from ``control.TransferFunction.minreal``.
 
     Parameters
     ----------
@@ -185,19 +248,31 @@ def transfer_matrix(lin: LinearModel, *, tol: float | None = None,
         python-control's relative rule: a zero :math:`z` cancels a pole closer than
         :math:`1000 \\max(\\epsilon, \\sqrt{\\epsilon}\\,|z|) \\approx 1.5\\cdot10^{-5}|z|`.
     coeff_tol : float
-        Rounding-noise cut: the characteristic polynomial's coefficients at most
-        ``coeff_tol`` times its largest, and each numerator's (computed for unit-norm
-        :math:`b_j`, :math:`c_i`) at most ``coeff_tol`` times the largest coefficient of that
-        numerator and the denominator, are set to zero; leading zeros are then dropped. An
-        entry whose numerator vanishes is the zero function ``num == (0.0,)``, minimal
-        ``den == (1.0,)``.
+        Relative size of the perturbations that tell rounding noise from coefficients,
+        ``0 <= coeff_tol < 1`` (module docstring). A coefficient that they move by more than
+        its own magnitude is set to zero; so is a Markov parameter or an entry of the
+        zero-dynamics matrix at most ``coeff_tol`` times its rounding bound. The denominator
+        keeps its degree :math:`n`; an entry whose numerator vanishes is the zero function
+        ``num == (0.0,)``, minimal ``den == (1.0,)``.
+
+    Raises
+    ------
+    ValueError
+        If ``coeff_tol`` is outside ``[0, 1)``.
     """
-    raw = np.atleast_1d(np.poly(lin.A)).real
-    den = _strip(_chop(raw, np.max(np.abs(raw)), coeff_tol))
+    if not 0.0 <= coeff_tol < 1.0:
+        raise ValueError(f"coeff_tol must be in [0, 1) (got {coeff_tol!r})")
+    den = _chop(*_char_poly(lin.A, coeff_tol))
+    balanced, t = scipy.linalg.matrix_balance(lin.A, separate=False)
+    b, c = np.linalg.solve(t, lin.B), lin.C @ t
     entries = []
     for i, out in enumerate(lin.outputs):
         for j, inp in enumerate(lin.inputs):
-            full = _full_entry(lin, den, i, j, coeff_tol)
+            num = _numerator(balanced, b[:, j], c[i], coeff_tol)
+            if lin.D[i, j]:
+                num = np.polyadd(num, lin.D[i, j] * den)
+            full = Polynomials(num=tuple(float(v) for v in num),
+                               den=tuple(float(v) for v in den))
             entries.append(TransferEntry(input=inp, output=out, full=full,
                                          minimal=_minimal(full, tol)))
     return TransferMatrix(entries=tuple(entries), linear_model=lin, tol=tol)

@@ -26,7 +26,9 @@ leaves free to hold position) or, for the aim/position Pareto front, bounded by
 anything of them. The horizon starts at trim at the last controller sample before the first
 window opens (nothing earlier is judged) and the transcription is
 :mod:`recoilctl.ocp.transcription`: commands held per controller sample, an RK4 step per
-output sample and 16 across each pulse.
+output sample and 16 across each pulse. :math:`\theta` is the plant's aim angle
+(:attr:`~recoilctl.ocp.model.PlantModel.aim`: the pitch, or on ``planar6dof`` the sprung
+launcher's angle).
 """
 
 from __future__ import annotations
@@ -48,7 +50,6 @@ from recoilctl.ocp.trim import OperatingPoint
 POSITION_STATES = ("x", "y", "z")
 """Position states whose excursion the problem measures (as ``validate.metrics`` does)."""
 
-ATTITUDE = "theta"
 _RESOLUTION = 12
 
 
@@ -226,10 +227,9 @@ def _interp_weights(times: np.ndarray, at: float) -> list[tuple[float, float]]:
 def _build(opti: ca.Opti, model: PlantModel, op: OperatingPoint, problem: LimitProblem,
            settings: TranscriptionSettings) -> tuple[Shooting, dict[str, ca.MX]]:
     """Add the transcription, measures and objective of ``problem`` to ``opti``."""
-    if ATTITUDE not in model.state_names() or any(a in model.state_names()
-                                                   for a in ("phi", "psi")):
-        raise ValueError(f"the physical-limit OCP needs a planar plant aiming {ATTITUDE!r}, "
-                         f"not {model.name}")
+    if len(model.aim) != 1:
+        raise ValueError(f"the physical-limit OCP needs a planar plant (one aim angle); "
+                         f"{model.name} aims {', '.join(model.aim)}")
     outputs = problem.outputs()
     grid = shooting_grid(problem.t_start, problem.t_end, rate_hz=problem.rate_hz,
                          fired=problem.shots, pulse=problem.pulse, extra=outputs,
@@ -241,7 +241,7 @@ def _build(opti: ca.Opti, model: PlantModel, op: OperatingPoint, problem: LimitP
     def at(row: int | list[int], time_s: float) -> ca.MX:
         return sum(w * X[row, grid.node(tj)] for tj, w in _interp_weights(outputs, time_s))
 
-    theta = model.state_index(ATTITUDE)
+    theta = model.state_index(model.aim[0])
     windows = problem.windows()
     judged = outputs[(outputs >= windows[0][0] - 1e-12) & (outputs <= windows[-1][1] + 1e-12)]
     err = X[theta, [grid.node(tj) for tj in judged]] - problem.aim
@@ -312,7 +312,8 @@ def solve_limit(model: PlantModel, op: OperatingPoint, problem: LimitProblem, *,
     Parameters
     ----------
     model : PlantModel
-        Nonlinear planar plant (attitude ``theta``).
+        Nonlinear planar plant: one aim angle (:attr:`PlantModel.aim`, ``theta``; the
+        sprung launcher's ``phi`` on ``planar6dof``).
     op : OperatingPoint
         Trim: the initial state and the command the replay holds outside the span.
     problem : LimitProblem

@@ -42,6 +42,10 @@ class PlantModel:
         launcher's deflection under its weight).
     thrust_to_weight : float or None
         Maximum total thrust over weight, where the model has one; trim reports it on failure.
+    aim : tuple of str
+        The states that point the launcher's barrel: one angle in the pitch plane (planar
+        plants: the barrel fires along the body the angle belongs to) or the three Z-Y-X Euler
+        angles ``phi, theta, psi`` (``quad3d``). Every aim and exit metric is of these.
     """
 
     name: str
@@ -61,6 +65,7 @@ class PlantModel:
     trim_free: tuple[str, ...] = ()
     thrust_to_weight: float | None = None
     source: str = field(default="")
+    aim: tuple[str, ...] = ("theta",)
 
     @property
     def nx(self) -> int:
@@ -96,7 +101,8 @@ def assemble(name: str, params: Any, *, states: tuple[Signal, ...], controls: tu
              x: ca.SX, u: ca.SX, d: ca.SX, p: ca.SX, xdot: ca.SX, y: ca.SX,
              u_min: np.ndarray, u_max: np.ndarray, u_nominal: np.ndarray,
              actuator_states: tuple[str, ...] = (), trim_free: tuple[str, ...] = (),
-             thrust_to_weight: float | None = None, source: str = "") -> PlantModel:
+             thrust_to_weight: float | None = None, source: str = "",
+             aim: tuple[str, ...] = ("theta",)) -> PlantModel:
     """Wrap symbolic expressions into a :class:`PlantModel` (the one constructor every plant uses).
 
     ``trim_free`` lists states trim solves for in addition to ``actuator_states``.
@@ -111,7 +117,7 @@ def assemble(name: str, params: Any, *, states: tuple[Signal, ...], controls: tu
                       actuator_states=actuator_states,
                       trim_free=tuple(actuator_states) + tuple(trim_free),
                       thrust_to_weight=thrust_to_weight,
-                      source=source)
+                      source=source, aim=aim)
 
 
 def parameter_symbols(params: Any) -> tuple[ca.SX, dict[str, ca.SX]]:

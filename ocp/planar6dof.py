@@ -166,4 +166,5 @@ def build(params: Planar6DofParams = Planar6DofParams()) -> PlantModel:
                     actuator_states=tuple(sig.name for sig in lag_states),
                     trim_free=("x_pld", "y_pld", "phi"),
                     thrust_to_weight=2 * params.f_max / weight,
-                    source="thesis Eq. (3.1)-(3.6), mount derived from its energy")
+                    source="thesis Eq. (3.1)-(3.6), mount derived from its energy",
+                    aim=("phi",))

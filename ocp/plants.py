@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Callable
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, Callable, Mapping
 
 from recoilctl.ocp import planar3dof, planar6dof, quad3d, rig2d
 from recoilctl.ocp.model import PlantModel
@@ -22,16 +23,23 @@ class PlantEntry:
     launcher_keys : tuple of str
         The ``[launcher]`` geometry keys the plant takes: ``offset`` (planar models),
         ``position``/``direction`` (``quad3d``), none where the geometry is in its parameters.
+    launcher_params : Mapping[str, str]
+        Those of the keys that set a plant parameter, and the parameter each sets (the others
+        enter through :func:`recoilctl.ocp.mount.recoil_input`).
     """
 
     params: type
     build: Callable[[Any], PlantModel]
     launcher_keys: tuple[str, ...]
+    launcher_params: Mapping[str, str] = field(default_factory=lambda: MappingProxyType({}))
 
 
 PLANTS: dict[str, PlantEntry] = {
     "planar3dof": PlantEntry(planar3dof.Planar3DofParams, planar3dof.build, ("offset",)),
     "planar6dof": PlantEntry(planar6dof.Planar6DofParams, planar6dof.build, ()),
-    "quad3d": PlantEntry(quad3d.Quad3dParams, quad3d.build, ("position", "direction")),
-    "rig2d": PlantEntry(rig2d.Rig2dParams, rig2d.build, ("offset",)),
+    "quad3d": PlantEntry(quad3d.Quad3dParams, quad3d.build, ("position", "direction"),
+                         MappingProxyType({"position": "launcher_position",
+                                           "direction": "launcher_direction"})),
+    "rig2d": PlantEntry(rig2d.Rig2dParams, rig2d.build, ("offset",),
+                        MappingProxyType({"offset": "Q"})),
 }

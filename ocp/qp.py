@@ -19,14 +19,14 @@ forms below map them affinely to the vectors of
 
 so that a solver set up once only has its vectors updated. :func:`condense` eliminates the
 states (:math:`z = U`); :func:`stack` keeps them (:math:`z = (X, U)`, sparse).
-:func:`solve_cvxpy` states the same problem directly: the readable reference.
+:func:`recoilctl.ocp.qp_reference.solve_cvxpy` states the same problem directly: the readable
+reference, kept apart so that this module (and the MPC) does not import CVXPY.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
@@ -263,42 +263,3 @@ def stack(qp: PreviewQP) -> QPForm:
         u0=np.concatenate([np.zeros(nxs), ub, np.tile(qp.g_ub, n)]),
         u_x=ax, u_w=aw,
         first_input=slice(nxs, nxs + nu), inputs=slice(nxs, nxs + nus))
-
-
-def solve_cvxpy(qp: PreviewQP, x0: np.ndarray, u_prev: np.ndarray, w: np.ndarray,
-                f: np.ndarray, *, solver: str = "CLARABEL") -> tuple[np.ndarray, np.ndarray]:
-    """Solve the horizon problem as written (module docstring) with CVXPY.
-
-    Returns
-    -------
-    u, x : numpy.ndarray
-        Optimal inputs ``(N, nu)`` and predicted states ``(N+1, nx)``.
-
-    Raises
-    ------
-    RuntimeError
-        If the solver does not report an optimal solution.
-    """
-    n = qp.horizon
-    x = cp.Variable((n + 1, qp.nx))
-    u = cp.Variable((n, qp.nu))
-    du = u - cp.vstack([cp.reshape(u_prev, (1, qp.nu), order="C"), u[:-1]])
-    stages = sp.block_diag(list(qp.state_weights)).toarray()
-    eye = np.eye(n)
-    # vec(v.T) stacks the rows v_1, v_2, ... to match the block-diagonal weights.
-    cost = (cp.quad_form(cp.vec(x[1:].T, order="F"), cp.psd_wrap(stages))
-            + cp.quad_form(cp.vec(u.T, order="F"), cp.psd_wrap(np.kron(eye, qp.effort)))
-            + cp.quad_form(cp.vec(du.T, order="F"), cp.psd_wrap(np.kron(eye, qp.rate))))
-    if len(qp.row_sample):
-        rows = cp.hstack([c @ x[j] + d @ u[j] for j, c, d in
-                          zip(qp.row_sample, qp.row_state, qp.row_input)]) + f
-        cost += cp.sum(cp.multiply(qp.row_weight, cp.square(rows)))
-    cons = [x[0] == x0, x[1:] == x[:-1] @ qp.a.T + u @ qp.b.T + w,
-            u >= qp.u_lb[None, :], u <= qp.u_ub[None, :]]
-    if len(qp.g_lb):
-        cons += [x[1:] @ qp.g.T >= qp.g_lb[None, :], x[1:] @ qp.g.T <= qp.g_ub[None, :]]
-    problem = cp.Problem(cp.Minimize(cost), cons)
-    problem.solve(solver=solver)
-    if problem.status != cp.OPTIMAL:
-        raise RuntimeError(f"CVXPY reference: {problem.status}")
-    return np.asarray(u.value), np.asarray(x.value)

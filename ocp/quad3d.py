@@ -170,4 +170,5 @@ def build(params: Quad3dParams = Quad3dParams()) -> PlantModel:
                     u_nominal=np.full(4, min(hover, params.gamma_max)),
                     actuator_states=tuple(sig.name for sig in lag_states),
                     thrust_to_weight=4 * params.k * params.gamma_max / weight,
-                    source="thesis Eq. (2.29)-(2.40), corrected (ocp/ERRATA.md)")
+                    source="thesis Eq. (2.29)-(2.40), corrected (ocp/ERRATA.md)",
+                    aim=("phi", "theta", "psi"))

@@ -48,18 +48,19 @@ Phase = tuple[tuple[int, int], ...]
 def pointing_rows(model: PlantModel) -> np.ndarray:
     """Rows :math:`C_p` with :math:`e = C_p\\,\\delta x` the small-angle pointing error [rad].
 
-    Planar plants: the pitch error. Three-axis plants firing along the body unit vector
+    Planar plants: the error of the aim angle (:attr:`PlantModel.aim`). Three-axis plants
+    firing along the body unit vector
     :math:`\\hat n`: the barrel moves by :math:`\\delta\\eta \\times \\hat n` at level trim
     (:math:`W^{-1} = I`), so :math:`C_p = [\\hat n]_\\times^T C_\\eta` (rank 2: a roll about
     the barrel does not move it).
     """
     state = model.state_names()
-    if "phi" not in state:
-        return np.eye(model.nx)[[state.index("theta")]]
+    if len(model.aim) == 1:
+        return np.eye(model.nx)[[state.index(model.aim[0])]]
     n = np.asarray(getattr(model.params, "launcher_direction", (1.0, 0.0, 0.0)), dtype=float)
     n = n / np.linalg.norm(n)
     skew = np.array([[0.0, -n[2], n[1]], [n[2], 0.0, -n[0]], [-n[1], n[0], 0.0]])
-    return skew.T @ np.eye(model.nx)[[state.index(a) for a in ("phi", "theta", "psi")]]
+    return skew.T @ np.eye(model.nx)[[state.index(a) for a in model.aim]]
 
 
 def sampled(a: np.ndarray, b: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:

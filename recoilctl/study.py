@@ -13,28 +13,15 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
-import numpy as np
 
-from recoilctl.design.controller import Controller, ControllerError
-from recoilctl.design.pd import GAIN_NAMES as PD_GAIN_NAMES
-from recoilctl.design.lqr import default_weights, lqr
-from recoilctl.design.pd import quad_pd
-from recoilctl.design.mpc import mpc
-from recoilctl.design.place import place
-from recoilctl.design.pid import GAIN_NAMES, PIDSettings, planar_pid
-from recoilctl.design.presets import PRESETS as THESIS_PRESETS
-from recoilctl.design.presets import preset_gains, reference_gains
+from recoilctl.design import registry
+from recoilctl.design.kind import OptionError
 from recoilctl.ocp.launcher import preset as launcher_preset
-from recoilctl.ocp.model import PlantModel
-from recoilctl.ocp.mount import recoil_input
 from recoilctl.ocp.params import ParameterError, validate
 from recoilctl.ocp.plants import PLANTS
 from recoilctl.ocp.recoil import Pulse, RecoilError, pulse, pulse_from_table
-from recoilctl.ocp.trim import OperatingPoint
-from recoilctl.validate.evaluate import Judging
-from recoilctl.validate.scenario import Scenario
 
 DEFAULT_STUDY = """\
 # Built-in default study: an iris-class quadcopter carrying the thesis's .32 pistol 5 cm below
@@ -74,11 +61,11 @@ output_dt = 0.001
 shots = [0.5]
 """
 
-CONTROLLER_KINDS = {"pid": GAIN_NAMES, "pd": PD_GAIN_NAMES, "lqr": (), "place": (),
-                    "mpc": ()}
-DESIGN_OPTIONS = {"pid": (), "pd": (), "lqr": ("weights", "integral", "discrete"),
-                  "place": ("poles", "discrete"), "mpc": ("horizon", "preview")}
-"""Design-specific ``[controller]`` keys beyond kind, rate_hz, gains and command limiting."""
+DEFAULT_RATE_HZ = 250.0
+"""Controller sample rate [Hz] when ``[controller]`` gives none: a common attitude-loop rate of
+multirotor flight controllers, and the rate every design of the default study runs at."""
+CONTROLLER_KEYS = ("kind", "rate_hz", "gains", "saturate", "anti_windup", "preset")
+"""``[controller]`` keys of every kind; a kind's own settings come from its registry entry."""
 PULSE_SHAPES = ("parabola", "rectangle", "half-sine", "table")
 
 
@@ -123,6 +110,10 @@ class LauncherSpec:
 @dataclass(frozen=True)
 class ControllerSpec:
     """``[controller]``: design kind, sample rate [Hz], gains by name, command limiting.
+
+    ``rate_hz`` defaults to :data:`DEFAULT_RATE_HZ`. ``options`` holds the kind's own settings
+    (:attr:`recoilctl.design.kind.DesignKind.options`: LQR weights, placement poles, MPC
+    horizon, ...), parsed.
 
     With ``preset`` (one of the thesis's Fig. 5.6 configurations) the gains are the SI
     reference for configuration 6, scaled by :func:`recoilctl.design.presets.preset_gains`;
@@ -214,10 +205,14 @@ class TuningSpec:
 
 @dataclass(frozen=True)
 class Study:
-    """A validated study: what to model, what kicks it, how it is controlled, what to run."""
+    """A validated study: what to model, what kicks it, how it is controlled, what to run.
+
+    ``launcher`` is None for a study without ``[launcher]`` (nothing fires; its scenario has
+    no shots), ``controller`` None without ``[controller]``.
+    """
 
     plant: PlantSpec
-    launcher: LauncherSpec
+    launcher: LauncherSpec | None
     controller: ControllerSpec | None
     scenario: ScenarioSpec
     source: str
@@ -229,9 +224,10 @@ def _keys(table: Any, path: str, allowed: tuple[str, ...]) -> dict[str, Any]:
         raise StudyError(f"{path}: must be a table (got {type(table).__name__})")
     for key in table:
         if key not in allowed:
-            raise StudyError(f"{path}.{key}: unknown key (expected one of {', '.join(allowed)})"
-                             if path else f"{key}: unknown key (expected one of "
-                             f"{', '.join(allowed)})")
+            where = f"{path}.{key}" if path else key
+            expected = (f"expected one of {', '.join(allowed)}" if allowed
+                        else "this table takes no keys")
+            raise StudyError(f"{where}: unknown key ({expected})")
     return table
 
 
@@ -319,14 +315,8 @@ def _launcher(table: Any, base: Path, plant: PlantSpec) -> LauncherSpec:
 def _mount_launcher(plant: PlantSpec, launcher: LauncherSpec, table: dict[str, Any]
                     ) -> PlantSpec:
     """Plants that carry the launcher geometry as parameters take it from ``[launcher]``."""
-    changes: dict[str, Any] = {}
-    if plant.model == "quad3d":
-        if launcher.position is not None:
-            changes["launcher_position"] = launcher.position
-        if launcher.direction is not None:
-            changes["launcher_direction"] = launcher.direction
-    elif plant.model == "rig2d" and "offset" in table:
-        changes["Q"] = launcher.offset
+    changes = {param: getattr(launcher, key)
+               for key, param in PLANTS[plant.model].launcher_params.items() if key in table}
     if not changes:
         return plant
     params = dataclasses.replace(plant.params, **changes)
@@ -366,16 +356,19 @@ def _explicit_pulse(table: dict[str, Any], base: Path) -> Pulse:
 
 
 def _controller(table: Any) -> ControllerSpec:
-    kind = table.get("kind") if isinstance(table, dict) else None
-    if kind not in CONTROLLER_KINDS:
-        raise StudyError(f"controller.kind: unknown kind {kind!r} (expected one of "
-                         f"{', '.join(CONTROLLER_KINDS)})")
-    table = _keys(table, "controller", ("kind", "rate_hz", "gains", "saturate", "anti_windup",
-                                        "preset") + DESIGN_OPTIONS[kind])
-    if "rate_hz" not in table:
-        raise StudyError("controller.rate_hz: missing (the controller's sample rate [Hz])")
-    rate = _number(table["rate_hz"], "controller.rate_hz", positive=True)
-    gains = _keys(table.get("gains", {}), "controller.gains", CONTROLLER_KINDS[kind])
+    kind_name = table.get("kind") if isinstance(table, dict) else None
+    try:
+        kind = registry.kind(kind_name)
+    except registry.UnknownKindError as err:
+        raise StudyError(f"controller.kind: {err}") from None
+    own = tuple(o.name for o in kind.options)
+    table = _keys(table, "controller", CONTROLLER_KEYS + own)
+    rate = _number(table.get("rate_hz", DEFAULT_RATE_HZ), "controller.rate_hz", positive=True)
+    gains = table.get("gains", {})
+    if not kind.gains and isinstance(gains, dict) and gains:
+        raise StudyError(f"controller.gains.{next(iter(gains))}: kind {kind.name!r} takes no "
+                         "gains (its design follows from its own settings)")
+    gains = _keys(gains, "controller.gains", kind.gains)
     values = {k: _number(v, f"controller.gains.{k}") for k, v in gains.items()}
     flags = {}
     for key in ("saturate", "anti_windup"):
@@ -383,67 +376,23 @@ def _controller(table: Any) -> ControllerSpec:
         if not isinstance(flags[key], bool):
             raise StudyError(f"controller.{key}: must be true or false (got {flags[key]!r})")
     preset = table.get("preset")
-    if preset is not None:
-        if kind != "pid" or preset not in THESIS_PRESETS:
-            raise StudyError(f"controller.preset: unknown {kind} preset {preset!r} (expected "
-                             f"one of {', '.join(THESIS_PRESETS)} with kind = \"pid\")")
-        for term in ("kp_theta", "kd_theta"):
-            if not values.get(term, 0.0) > 0.0:
-                raise StudyError(f"controller.gains.{term}: a preset scales a positive "
-                                 f"reference {term}")
-    options = MappingProxyType(_design_options(kind, table))
-    return ControllerSpec(kind=kind, rate_hz=rate, gains=MappingProxyType(values),
-                          preset=preset, options=options, **flags)
-
-
-def _design_options(kind: str, table: dict[str, Any]) -> dict[str, Any]:
-    """Validate the state-feedback designs' keys: LQR weights/integral, placement poles."""
-    out: dict[str, Any] = {}
-    if "discrete" in table:
-        if not isinstance(table["discrete"], bool):
-            raise StudyError(f"controller.discrete: must be true or false "
-                             f"(got {table['discrete']!r})")
-        out["discrete"] = table["discrete"]
-    if "weights" in table:
-        weights = _keys(table["weights"], "controller.weights", ("Q", "R"))
-        out["weights"] = {m: {k: _number(v, f"controller.weights.{m}.{k}", minimum=0.0)
-                              for k, v in _keys(weights[m], f"controller.weights.{m}",
-                                                tuple(weights[m]) if isinstance(
-                                                    weights[m], dict) else ()).items()}
-                          for m in weights}
-    if "integral" in table:
-        integral = table["integral"]
-        if not isinstance(integral, list) or not all(isinstance(v, str) for v in integral):
-            raise StudyError(f"controller.integral: must be a list of output names "
-                             f"(got {integral!r})")
-        out["integral"] = tuple(integral)
-    if "horizon" in table:
-        horizon = table["horizon"]
-        if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
-            raise StudyError(f"controller.horizon: must be a positive integer of samples "
-                             f"(got {horizon!r})")
-        out["horizon"] = horizon
-    if "preview" in table:
-        if not isinstance(table["preview"], bool):
-            raise StudyError(f"controller.preview: must be true or false "
-                             f"(got {table['preview']!r})")
-        out["preview"] = table["preview"]
-    if kind == "place":
-        if "poles" not in table:
-            raise StudyError("controller.poles: missing (closed-loop poles [1/s]; a complex "
-                             "pole as [re, im], with its conjugate)")
-        poles = table["poles"]
-        if not isinstance(poles, list) or not poles:
-            raise StudyError(f"controller.poles: must be a list (got {poles!r})")
-        values = []
-        for i, p in enumerate(poles):
-            if isinstance(p, list) and len(p) == 2:
-                values.append(complex(_number(p[0], f"controller.poles[{i}][0]"),
-                                      _number(p[1], f"controller.poles[{i}][1]")))
-            else:
-                values.append(complex(_number(p, f"controller.poles[{i}]")))
-        out["poles"] = tuple(values)
-    return out
+    if preset is not None and preset not in kind.presets:
+        offer = (f"expected one of {', '.join(kind.presets)}" if kind.presets else
+                 f"kind {kind.name!r} has no presets; "
+                 f"{', '.join(k.name for k in registry.kinds() if k.presets)} do")
+        raise StudyError(f"controller.preset: unknown {kind.name} preset {preset!r} ({offer})")
+    options = {}
+    for opt in kind.options:
+        if opt.name not in table:
+            if opt.required:
+                raise StudyError(f"controller.{opt.name}: missing ({opt.doc} [{opt.unit}])")
+            continue
+        try:
+            options[opt.name] = opt.parse(table[opt.name])
+        except OptionError as err:
+            raise StudyError(f"controller.{opt.name}{err.where}: {err}") from None
+    return ControllerSpec(kind=kind.name, rate_hz=rate, gains=MappingProxyType(values),
+                          preset=preset, options=MappingProxyType(options), **flags)
 
 
 SCENARIO_KEYS = ("t_end", "output_dt", "initial", "shots", "burst", "trigger_jitter",
@@ -457,7 +406,8 @@ def _by_state(table: Any, path: str, state_names: tuple[str, ...], **bounds: Any
     return MappingProxyType({k: _number(v, f"{path}.{k}", **bounds) for k, v in values.items()})
 
 
-def _shot_times(table: dict[str, Any], t_end: float) -> tuple[tuple[float, ...], Any]:
+def _shot_times(table: dict[str, Any], t_end: float, default: tuple[float, ...]
+                ) -> tuple[tuple[float, ...], Any]:
     if table.get("shots") and "burst" in table:
         raise StudyError("scenario.burst: give either shots or burst, not both")
     burst = None
@@ -477,7 +427,7 @@ def _shot_times(table: dict[str, Any], t_end: float) -> tuple[tuple[float, ...],
             raise StudyError(f"scenario.burst: the last shot at {times[-1]:g} s is after "
                              f"t_end = {t_end:g} s")
         return times, burst
-    shots = table.get("shots", list(ScenarioSpec().shots))
+    shots = table.get("shots", list(default))
     if not isinstance(shots, list):
         raise StudyError(f"scenario.shots: must be a list of times in seconds (got {shots!r})")
     times = tuple(_number(s, f"scenario.shots[{i}]", minimum=0.0) for i, s in enumerate(shots))
@@ -489,7 +439,8 @@ def _shot_times(table: dict[str, Any], t_end: float) -> tuple[tuple[float, ...],
     return times, burst
 
 
-def _scenario(table: Any, plant: PlantSpec) -> ScenarioSpec:
+def _scenario(table: Any, plant: PlantSpec, *, armed: bool) -> ScenarioSpec:
+    """``[scenario]``; without a launcher (``armed`` false) nothing fires unless asked to."""
     table = _keys(table, "scenario", SCENARIO_KEYS)
     default = ScenarioSpec()
     t_end = _number(table.get("t_end", default.t_end), "scenario.t_end", positive=True)
@@ -499,7 +450,11 @@ def _scenario(table: Any, plant: PlantSpec) -> ScenarioSpec:
         raise StudyError(f"scenario.output_dt: must not exceed t_end = {t_end:g} s "
                          f"(got {dt:g})")
     names = PLANTS[plant.model].build(plant.params).state_names()
-    shots, burst = _shot_times(table, t_end)
+    shots, burst = _shot_times(table, t_end, default.shots if armed else ())
+    if shots and not armed:
+        raise StudyError(f"launcher: missing section [launcher] (the scenario fires at "
+                         f"{', '.join(f'{t:g}' for t in shots)} s; give a [launcher], or "
+                         "scenario.shots = [] to fly without firing)")
     seed = table.get("seed", default.seed)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise StudyError(f"scenario.seed: must be a non-negative integer (got {seed!r})")
@@ -570,27 +525,32 @@ def parse_study(data: dict[str, Any], *, base: Path = Path("."), source: str = "
         Naming the dotted key path and the reason.
     """
     _keys(data, "", ("plant", "launcher", "controller", "scenario", "tuning"))
-    for section in ("plant", "launcher"):
-        if section not in data:
-            raise StudyError(f"{section}: missing section [{section}]")
+    if "plant" not in data:
+        raise StudyError("plant: missing section [plant]")
     plant = _plant(data["plant"])
-    launcher = _launcher(data["launcher"], base, plant)
-    plant = _mount_launcher(plant, launcher, data["launcher"])
+    launcher = None
+    if "launcher" in data:
+        launcher = _launcher(data["launcher"], base, plant)
+        plant = _mount_launcher(plant, launcher, data["launcher"])
     try:
         PLANTS[plant.model].build(plant.params)
     except ParameterError as err:
         raise StudyError(f"plant.params.{err}") from None
     controller = _controller(data["controller"]) if "controller" in data else None
-    scenario = _scenario(data.get("scenario", {}), plant)
+    if controller is not None and not registry.kind(controller.kind).applies_to(plant.model):
+        plants = registry.kind(controller.kind).plants or ()
+        raise StudyError(f"controller.kind: {controller.kind} does not apply to {plant.model} "
+                         f"(it designs for {', '.join(plants)})")
+    scenario = _scenario(data.get("scenario", {}), plant, armed=launcher is not None)
     return Study(plant=plant, launcher=launcher, controller=controller, scenario=scenario,
                  source=source, tuning=_tuning(data.get("tuning", {})))
 
 
-def apply_override(data: dict[str, Any], assignment: str) -> None:
+def apply_override(data: dict[str, Any], assignment: str) -> tuple[str, ...]:
     """Apply one ``--set dotted.key=value`` to parsed TOML data (value parsed as TOML).
 
     Values that are not valid TOML are taken as strings, so ``--set plant.model=quad3d``
-    works without quotes.
+    works without quotes. Returns the key path that was set.
     """
     key, sep, text = assignment.partition("=")
     if not sep or not key.strip():
@@ -607,10 +567,50 @@ def apply_override(data: dict[str, Any], assignment: str) -> None:
             raise StudyError(f"--set {assignment}: {'.'.join(parts[:i + 1])} is not a table")
         node = child
     node[parts[-1]] = value
+    return tuple(parts)
+
+
+def _switch_kind(data: dict[str, Any], file_kind: Any, given: set[tuple[str, ...]]) -> None:
+    """After ``--set controller.kind=...``, leave out the file's settings of the old kind.
+
+    The file's gains, preset and settings that the new kind does not take are dropped; those
+    given on the command line stay, so that a gain the user set for the new kind that it
+    does not take is still reported.
+    """
+    table = data.get("controller")
+    if not isinstance(table, dict):
+        return
+    try:
+        new = registry.kind(table.get("kind"))
+    except registry.UnknownKindError:
+        return  # reported when the table is validated
+    if new.name == file_kind:
+        return
+
+    def from_file(*path: str) -> bool:  # not set, nor inside a table set, on the command line
+        return not any(path[:len(g)] == g for g in given)
+
+    own = {o.name for o in new.options}
+    for key in list(table):
+        if key in ("kind", "rate_hz", "saturate", "anti_windup"):
+            continue
+        if key == "gains" and isinstance(table[key], dict):
+            for name in list(table[key]):
+                if name not in new.gains and from_file("controller", "gains", name):
+                    del table[key][name]
+        elif key == "preset" and not new.presets and from_file("controller", key):
+            del table[key]
+        elif key not in own and key not in ("gains", "preset") and from_file("controller", key):
+            del table[key]
 
 
 def load_study(path: str | Path | None = None, overrides: tuple[str, ...] = ()) -> Study:
     """Read, override and validate a study; ``None`` means the built-in default study.
+
+    ``overrides`` are ``dotted.key=value`` assignments (:func:`apply_override`). One that
+    switches ``controller.kind`` leaves out the file's controller settings the new kind does
+    not take (the old kind's gains, preset and options); settings given as overrides are
+    always validated.
 
     Raises
     ------
@@ -631,94 +631,12 @@ def load_study(path: str | Path | None = None, overrides: tuple[str, ...] = ()) 
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise StudyError(f"{source}: invalid TOML ({err})") from None
-    for assignment in overrides:
-        apply_override(data, assignment)
+    controller = data.get("controller")
+    file_kind = controller.get("kind") if isinstance(controller, dict) else None
+    given = {apply_override(data, assignment) for assignment in overrides}
+    if ("controller", "kind") in given:
+        _switch_kind(data, file_kind, given)
     return parse_study(data, base=base, source=source)
-
-
-def build_plant(study: Study) -> PlantModel:
-    """The study's plant model."""
-    return PLANTS[study.plant.model].build(study.plant.params)
-
-
-def build_controller(study: Study, model: PlantModel, op: OperatingPoint) -> Controller | None:
-    """The study's controller around ``op`` (``None`` when the study has none).
-
-    Raises
-    ------
-    StudyError
-        When the design cannot be built, with the design's reason after ``controller:``.
-    """
-    try:
-        return _design(study, model, op)
-    except ControllerError as err:
-        raise StudyError(f"controller: {err}") from None
-
-
-def _design(study: Study, model: PlantModel, op: OperatingPoint) -> Controller | None:
-    spec = study.controller
-    if spec is None:
-        return None
-    if spec.kind == "pd":
-        return quad_pd(model, op, gains=spec.gains, rate_hz=spec.rate_hz,
-                       setpoint=study.scenario.reference, saturate=spec.saturate)
-    opts = spec.options
-    if spec.kind == "lqr":
-        q, r = default_weights(model)
-        weights = opts.get("weights", {})
-        return lqr(model, op, Q=weights.get("Q", q), R=weights.get("R", r),
-                   rate_hz=spec.rate_hz, discrete=opts.get("discrete", True),
-                   integral=opts.get("integral"), saturate=spec.saturate)
-    if spec.kind == "mpc":
-        return mpc(model, op, rate_hz=spec.rate_hz,
-                   horizon=opts.get("horizon", MPC_HORIZON.get(model.name, 60)),
-                   shots=study.scenario.shots, pulse=study.launcher.pulse,
-                   recoil_input=recoil_input(model, offset=study.launcher.offset),
-                   preview=opts.get("preview", True), jitter=study.scenario.trigger_jitter)
-    if spec.kind == "place":
-        if "poles" not in opts:
-            raise StudyError("controller.poles: missing (closed-loop poles [1/s] to place)")
-        return place(model, op, poles=opts["poles"], rate_hz=spec.rate_hz,
-                     discrete=opts.get("discrete", True), saturate=spec.saturate)
-    return planar_pid(model, op, gains=controller_gains(study, model), rate_hz=spec.rate_hz,
-                      setpoint=study.scenario.reference,
-                      settings=PIDSettings(saturate=spec.saturate,
-                                           anti_windup=spec.anti_windup))
-
-
-def controller_gains(study: Study, model: PlantModel) -> dict[str, float]:
-    """The gains the study's controller runs with (a preset scaled from its reference)."""
-    spec = study.controller
-    if spec is None or spec.preset is None:
-        return dict(spec.gains) if spec else {}
-    params = model.params
-    inertia = getattr(params, "I", None) or getattr(params, "I1")
-    reference = reference_gains(spec.gains["kp_theta"], spec.gains["kd_theta"],
-                                inertia=inertia, g=params.g)
-    reference.update(spec.gains)
-    return preset_gains(spec.preset, reference)
-
-
-def build_scenario(study: Study, model: PlantModel, op: OperatingPoint) -> Scenario:
-    """The study's simulation scenario: trim state plus ``initial``, and the launcher's kick."""
-    spec = study.scenario
-    x0 = np.array(op.x, dtype=float)
-    for name, value in spec.initial.items():
-        x0[model.state_index(name)] = value
-    return Scenario(t_end=spec.t_end, output_dt=spec.output_dt, x0=x0,
-                    pulse=study.launcher.pulse,
-                    recoil_input=recoil_input(model, offset=study.launcher.offset),
-                    shots=spec.shots, trigger_jitter=spec.trigger_jitter,
-                    sensor_noise=spec.sensor_noise, sensor_delay=spec.sensor_delay,
-                    seed=spec.seed)
-
-
-def build_judging(study: Study) -> Judging:
-    """How the study's shots are judged: recovery tolerances, launcher dispersion, target."""
-    spec = study.scenario
-    return Judging(tol_deg=spec.recovery_tol_deg, tol_rate_deg_s=spec.recovery_tol_rate_deg_s,
-                   dispersion_deg=study.launcher.dispersion_deg,
-                   target_distance=spec.target_distance, seed=spec.seed)
 
 
 def study_as_dict(study: Study) -> dict[str, Any]:
@@ -735,86 +653,11 @@ def study_as_dict(study: Study) -> dict[str, Any]:
         return value
 
     out = plain(study)
+    if study.launcher is None:
+        return out
     out["launcher"]["pulse"] = {"shape": study.launcher.pulse.shape,
                                 "impulse": study.launcher.pulse.impulse,
                                 "duration": study.launcher.pulse.duration,
                                 "times": list(study.launcher.pulse.times),
                                 "forces": list(study.launcher.pulse.forces)}
     return out
-
-
-def export_params(study: Study) -> dict[str, Any]:
-    """What a gain table records of its study: plant, parameters and launcher."""
-    resolved = study_as_dict(study)
-    launcher = resolved["launcher"]
-    return {"plant": study.plant.model, "params": resolved["plant"]["params"],
-            "launcher": {"preset": launcher["preset"], "shape": launcher["pulse"]["shape"],
-                         "impulse": launcher["pulse"]["impulse"],
-                         "duration": launcher["pulse"]["duration"],
-                         "offset": launcher["offset"], "position": launcher["position"],
-                         "direction": launcher["direction"]}}
-
-
-DEFAULT_RATE_HZ = 250.0
-MPC_HORIZON = {"planar3dof": 60, "quad3d": 40}
-"""MPC horizon [samples] per plant: 0.24 s at 250 Hz covers motor lag and pre-spin."""
-PLACE_MIN_ZETA = 0.7
-
-
-def _place_poles_from(lqr_ctrl: Controller, rate_hz: float) -> list[complex]:
-    """Placement target: the LQR's closed-loop poles with every pair damped to zeta >= 0.7."""
-    extra = lqr_ctrl.gain_table().extra
-    z = np.array(extra["closed_loop_poles"]["real"]) + 1j * np.array(
-        extra["closed_loop_poles"]["imag"])
-    poles = []
-    for p in np.log(z) * rate_hz:
-        if abs(p.imag) > 1e-9:
-            wn = abs(p)
-            zeta = max(-p.real / wn, PLACE_MIN_ZETA)
-            p = complex(-zeta * wn, np.sign(p.imag) * wn * np.sqrt(1 - zeta ** 2))
-        poles.append(p if abs(p.imag) > 1e-9 else complex(p.real, 0.0))
-    return poles
-
-
-def design_candidates(study: Study, model: PlantModel, op: OperatingPoint, *,
-                      tuned: dict[str, float] | None
-                      ) -> dict[str, Callable[[tuple[float, ...], float], Controller]]:
-    """Every design the main job compares, as factories of (shot times [s], jitter [s]).
-
-    The study's own controller, and for planar models the analogy-tuned PID and the thesis's
-    six Fig. 5.6 configurations scaled from it; then LQR (Bryson weights), pole placement
-    (the LQR's poles, pairs damped to zeta >= 0.7), and the MPC with and without preview of
-    the known shots. A factory that fails fails alone.
-    """
-    rate = study.controller.rate_hz if study.controller else DEFAULT_RATE_HZ
-    pulse = study.launcher.pulse
-    b = recoil_input(model, offset=study.launcher.offset)
-    horizon = MPC_HORIZON.get(model.name, 60)
-    designs: dict[str, Callable[[tuple[float, ...], float], Controller]] = {}
-    if study.controller is not None:
-        designs[f"study-{study.controller.kind}"] = (
-            lambda shots, jitter: build_controller(study, model, op))
-    planar = model.name != "quad3d"
-    if planar and tuned is not None:
-        designs["pid-tuned"] = lambda shots, jitter: planar_pid(model, op, gains=tuned,
-                                                                rate_hz=rate)
-        params = model.params
-        reference = reference_gains(tuned["kp_theta"], tuned["kd_theta"],
-                                    inertia=getattr(params, "I", None) or params.I1,
-                                    g=params.g)
-        reference.update({k: v for k, v in tuned.items() if k.endswith("_y")})
-        for config in THESIS_PRESETS:
-            designs[config] = (lambda shots, jitter, c=config: planar_pid(
-                model, op, gains=preset_gains(c, reference), rate_hz=rate))
-    q, r = default_weights(model)
-    designs["lqr"] = lambda shots, jitter: lqr(model, op, Q=q, R=r, rate_hz=rate)
-    designs["place"] = lambda shots, jitter: place(
-        model, op, rate_hz=rate, poles=_place_poles_from(lqr(model, op, Q=q, R=r,
-                                                             rate_hz=rate), rate))
-    designs["mpc"] = lambda shots, jitter: mpc(
-        model, op, rate_hz=rate, horizon=horizon, shots=shots, pulse=pulse, recoil_input=b,
-        preview=True, jitter=jitter)
-    designs["mpc-no-preview"] = lambda shots, jitter: mpc(
-        model, op, rate_hz=rate, horizon=horizon, shots=shots, pulse=pulse, recoil_input=b,
-        preview=False)
-    return designs

@@ -11,14 +11,7 @@ Every shot is judged over its own window
 commanded trigger time so that a feed-forward design's pre-shot tilt is counted, and never
 reaches back past the previous shot's pulse start.
 
-Pointing geometry. Planar plants (attitude ``theta``) carry the barrel along body -x; with the
-counter-clockwise pitch the barrel's elevation is :math:`-(\\theta - \\theta_{aim})` and its
-azimuth is zero. Three-axis plants (``phi, theta, psi``) fire along the body vector
-:math:`\\hat n`; the barrel direction is :math:`d = R(\\eta)\\hat n` with
-:math:`R = R_z(\\psi) R_y(\\theta) R_x(\\phi)` (Eq. (2.33)) and the aim is
-:math:`a = R(\\eta_{aim})\\hat n`. Elevation and azimuth are taken in the aim frame (forward
-:math:`a`, right :math:`r = a \\times e_z / |a \\times e_z|`, up :math:`r \\times a`), azimuth
-positive to the right seen from behind the launcher.
+The pointing geometry (barrel direction, aim frame) is :mod:`recoilctl.validate.pointing`'s.
 """
 
 from __future__ import annotations
@@ -28,16 +21,13 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from recoilctl.ocp.signals import index_of
+from recoilctl.validate.pointing import directions, elevation_azimuth_deg, off_aim_deg
 from recoilctl.validate.scenario import ShotEvent
 from recoilctl.validate.trajectory import Trajectory
 
-PLANAR = ("theta",)
-THREE_AXIS = ("phi", "theta", "psi")
 POSITION_STATES = ("x", "y", "z")
-QUAD3D_LAUNCHER_DIRECTION = (1.0, 0.0, 0.0)
 _SIGNED = ("exit_elevation_deg", "exit_azimuth_deg")
 _EFFORT_UNITS = {"N": "N^2*s", "rad^2/s^2": "rad^4/s^3"}
 _NUMERIC = ("exit_error_deg", "exit_elevation_deg", "exit_azimuth_deg", "peak_deviation_deg",
@@ -130,69 +120,12 @@ class ShotMetrics:
         return out
 
 
-def _rotate(eta: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """:math:`R_z(\\psi) R_y(\\theta) R_x(\\phi)\\,n` for rows ``eta = (phi, theta, psi)``."""
-    return Rotation.from_euler("ZYX", np.asarray(eta)[:, ::-1]).apply(n)
-
-
-def aim_frame(aim_direction: np.ndarray) -> np.ndarray:
-    """Rows forward, right, up of the aim frame (inertial z up) for a unit aim direction."""
-    right = np.cross(aim_direction, [0.0, 0.0, 1.0])
-    if np.linalg.norm(right) < 1e-9:
-        raise ValueError("the aim is vertical: no horizontal/vertical split of the error")
-    right /= np.linalg.norm(right)
-    return np.vstack([aim_direction, right, np.cross(right, aim_direction)])
-
-
-def directions(attitude_states: tuple[str, ...], attitude: np.ndarray, aim: np.ndarray,
-               launcher_direction: Sequence[float] | None = None) -> np.ndarray:
-    """Barrel directions in the aim frame (forward, right, up), one unit row per attitude row.
-
-    Parameters
-    ----------
-    attitude_states : tuple of str
-        Names of the columns of ``attitude``: ``("theta",)`` or ``("phi", "theta", "psi")``.
-    attitude : numpy.ndarray
-        Attitude rows ``(M, n_att)`` [rad].
-    aim : numpy.ndarray
-        Aimed attitude [rad].
-    launcher_direction : sequence of float, optional
-        Body direction of fire (three-axis plants; default body +x, the quad3d default).
-    """
-    if attitude_states == PLANAR:
-        if launcher_direction is not None:
-            raise ValueError("a planar plant fires along body -x; launcher_direction is for "
-                             "three-axis attitudes")
-        elevation = -np.angle(np.exp(1j * (attitude[:, 0] - aim[0])))
-        return np.column_stack([np.cos(elevation), np.zeros_like(elevation),
-                                np.sin(elevation)])
-    if attitude_states == THREE_AXIS:
-        n = np.asarray(QUAD3D_LAUNCHER_DIRECTION if launcher_direction is None
-                       else launcher_direction, dtype=float)
-        n = n / np.linalg.norm(n)
-        frame = aim_frame(_rotate(aim[None, :], n)[0])
-        return _rotate(attitude, n) @ frame.T
-    raise ValueError(f"no pointing geometry for attitude states {attitude_states}")
-
-
-def off_aim_deg(d: np.ndarray) -> np.ndarray:
-    """Angle of aim-frame directions from the aim (forward axis) [deg]."""
-    return np.degrees(np.arctan2(np.hypot(d[:, 1], d[:, 2]), d[:, 0]))
-
-
-def elevation_azimuth_deg(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Elevation :math:`\\arcsin d_u` and azimuth :math:`\\operatorname{atan2}(d_r, d_f)` of
-    aim-frame directions [deg]."""
-    return (np.degrees(np.arcsin(np.clip(d[:, 2], -1.0, 1.0))),
-            np.degrees(np.arctan2(d[:, 1], d[:, 0])))
-
-
 def _attitude_rate(traj: Trajectory) -> np.ndarray:
     """:math:`\\|\\dot\\eta\\|_\\infty` per sample [rad/s]: the ``<angle>_dot`` states where the
     plant has them, else central differences of the unwrapped angles."""
     names = [s.name for s in traj.states]
     cols = []
-    for a in traj.attitude_states:
+    for a in traj.pointing_states:
         if f"{a}_dot" in names:
             cols.append(traj.state(f"{a}_dot"))
         else:
@@ -232,6 +165,25 @@ def _interp(t: np.ndarray, y: np.ndarray, at: float) -> np.ndarray:
     return np.array([np.interp(at, t, col) for col in np.atleast_2d(y.T)])
 
 
+def _checked(traj: Trajectory, aim: np.ndarray | None) -> tuple[np.ndarray, str]:
+    """The aim (zero by default) and the effort unit, after checking ``traj`` can be judged."""
+    n_aim = len(traj.pointing_states)
+    aim = np.zeros(n_aim) if aim is None else np.asarray(aim, dtype=float).reshape(n_aim)
+    n_att = len(traj.attitude_states)
+    if traj.attitude_command.shape != (len(traj.t), n_att):
+        raise ValueError(f"attitude_command has shape {traj.attitude_command.shape}, expected "
+                         f"{(len(traj.t), n_att)}")
+    units = {c.unit for c in traj.controls}
+    if len(units) != 1:
+        raise ValueError(f"control effort needs commands in one unit, got {sorted(units)}")
+    unit = units.pop()
+    return aim, _EFFORT_UNITS.get(unit, f"({unit})^2*s")
+
+
+def _diverged(traj: Trajectory) -> bool:
+    return traj.info.get("diverged") is not None or not np.all(np.isfinite(traj.x))
+
+
 def shot_metrics(traj: Trajectory, *, trim_u: np.ndarray, aim: np.ndarray | None = None,
                  barrel_time: float | None = None, tol_deg: float = 0.5,
                  tol_rate_deg_s: float = 5.0, pre_window: float = 0.25,
@@ -246,7 +198,7 @@ def shot_metrics(traj: Trajectory, *, trim_u: np.ndarray, aim: np.ndarray | None
     trim_u : numpy.ndarray
         Trim command :math:`u^*` the effort is measured from [control units].
     aim : numpy.ndarray, optional
-        Aimed attitude, one value per ``traj.attitude_states`` [rad]; default zero (hover).
+        Aimed attitude, one value per ``traj.pointing_states`` [rad]; default zero (hover).
     barrel_time : float, optional
         Time from the pulse start to projectile exit :math:`t_b` [s]; default the pulse
         duration.
@@ -265,62 +217,167 @@ def shot_metrics(traj: Trajectory, *, trim_u: np.ndarray, aim: np.ndarray | None
         In shot order. If the simulation diverged or the state is not finite, every shot is
         ``status="unstable"`` with no numbers: a divergent design has no settling time.
     """
-    n_att = len(traj.attitude_states)
-    aim = np.zeros(n_att) if aim is None else np.asarray(aim, dtype=float).reshape(n_att)
-    if traj.attitude_command.shape != (len(traj.t), n_att):
-        raise ValueError(f"attitude_command has shape {traj.attitude_command.shape}, expected "
-                         f"{(len(traj.t), n_att)}")
     if pre_window < 0:
         raise ValueError(f"pre_window must be >= 0 s (got {pre_window!r})")
-    units = {c.unit for c in traj.controls}
-    if len(units) != 1:
-        raise ValueError(f"control effort needs commands in one unit, got {sorted(units)}")
-    unit = units.pop()
-    effort_unit = _EFFORT_UNITS.get(unit, f"({unit})^2*s")
+    aim, effort_unit = _checked(traj, aim)
     t = traj.t
     windows = _windows(traj.shots, float(t[-1]), pre_window)
-    if traj.info.get("diverged") is not None or not np.all(np.isfinite(traj.x)):
+    if _diverged(traj):
         missing = dict.fromkeys(_NUMERIC)
         return tuple(ShotMetrics(shot=ev.index, fired_s=ev.fired, status="unstable", window_s=w,
                                  recovered=False, recovered_inner=False,
                                  control_effort_unit=effort_unit, **missing)
                      for ev, w in zip(traj.shots, windows))
 
-    att = np.column_stack([traj.state(a) for a in traj.attitude_states])
-    err_deg = off_aim_deg(directions(traj.attitude_states, att, aim, launcher_direction))
-    inner_deg = np.degrees(np.max(np.abs(np.angle(np.exp(1j * (att - traj.attitude_command)))),
-                                  axis=1))
-    rate_ok = np.degrees(_attitude_rate(traj)) <= tol_rate_deg_s
-    pos_names = [p for p in POSITION_STATES if p in [s.name for s in traj.states]]
-    pos = np.column_stack([traj.x[:, index_of(traj.states, p)] for p in pos_names])
-    effort = np.sum((traj.u - np.asarray(trim_u, dtype=float)) ** 2, axis=1)
+    series = _Series.of(traj, trim_u=trim_u, aim=aim, tol_deg=tol_deg,
+                        tol_rate_deg_s=tol_rate_deg_s, launcher_direction=launcher_direction)
     rows = []
-    for ev, (a, b) in zip(traj.shots, windows):
-        inside = (t >= a) & (t <= b)
+    for ev, window in zip(traj.shots, windows):
         t_exit = ev.fired + (ev.duration if barrel_time is None else barrel_time)
-        d_exit = directions(traj.attitude_states, _interp(t, att, t_exit)[None, :], aim,
-                            launcher_direction)
+        d_exit = directions(traj.pointing_states, _interp(t, series.att, t_exit)[None, :],
+                            aim, launcher_direction)
         el, az = elevation_azimuth_deg(d_exit)
-        excursion = np.linalg.norm(pos - _interp(t, pos, ev.commanded), axis=1)
-        final = np.linalg.norm(_interp(t, pos, b) - _interp(t, pos, ev.commanded))
-        sub = t[inside]
-        rec = _settle(sub, (err_deg[inside] <= tol_deg) & rate_ok[inside], ev.fired)
-        rec_in = _settle(sub, (inner_deg[inside] <= tol_deg) & rate_ok[inside], ev.fired)
         rows.append(ShotMetrics(
-            shot=ev.index, fired_s=ev.fired, status="ok", window_s=(a, b),
+            shot=ev.index, fired_s=ev.fired, status="ok", window_s=window,
             exit_error_deg=float(off_aim_deg(d_exit)[0]), exit_elevation_deg=float(el[0]),
-            exit_azimuth_deg=float(az[0]), peak_deviation_deg=float(np.max(err_deg[inside])),
-            recovery_time_s=rec, recovered=rec is not None, recovery_time_inner_s=rec_in,
-            recovered_inner=rec_in is not None,
-            peak_position_excursion_m=float(np.max(excursion[inside])),
-            final_position_excursion_m=float(final),
-            control_effort=_held_integral(t, effort, a, b), control_effort_unit=effort_unit,
-            saturation_time_s=_held_integral(t, traj.saturated.astype(float), a, b)))
+            exit_azimuth_deg=float(az[0]), control_effort_unit=effort_unit,
+            **series.window(window, since=ev.fired, station_at=ev.commanded)))
     return tuple(rows)
 
 
-def summary(metrics: Sequence[ShotMetrics]) -> dict[str, Any]:
-    """Worst (``_max``) and mean (``_mean``) of each per-shot number over the shots.
+@dataclass(frozen=True)
+class _Series:
+    """A response's per-sample pointing error, inner-loop error, rate check, position and
+    effort, from which any window is judged."""
+
+    t: np.ndarray
+    att: np.ndarray
+    err_deg: np.ndarray
+    inner_deg: np.ndarray
+    rate_ok: np.ndarray
+    pos: np.ndarray
+    effort: np.ndarray
+    saturated: np.ndarray
+    tol_deg: float
+
+    @classmethod
+    def of(cls, traj: Trajectory, *, trim_u: np.ndarray, aim: np.ndarray, tol_deg: float,
+           tol_rate_deg_s: float, launcher_direction: Sequence[float] | None) -> "_Series":
+        att = np.column_stack([traj.state(a) for a in traj.pointing_states])
+        err_deg = off_aim_deg(directions(traj.pointing_states, att, aim, launcher_direction))
+        inner = np.column_stack([traj.state(a) for a in traj.attitude_states])
+        inner_deg = np.degrees(np.max(np.abs(np.angle(np.exp(
+            1j * (inner - traj.attitude_command)))), axis=1))
+        pos_names = [p for p in POSITION_STATES if p in [s.name for s in traj.states]]
+        pos = np.column_stack([traj.x[:, index_of(traj.states, p)] for p in pos_names])
+        return cls(t=traj.t, att=att, err_deg=err_deg, inner_deg=inner_deg,
+                   rate_ok=np.degrees(_attitude_rate(traj)) <= tol_rate_deg_s, pos=pos,
+                   effort=np.sum((traj.u - np.asarray(trim_u, dtype=float)) ** 2, axis=1),
+                   saturated=traj.saturated.astype(float), tol_deg=tol_deg)
+
+    def window(self, window: tuple[float, float], *, since: float, station_at: float
+               ) -> dict[str, Any]:
+        """Peak deviation, recovery after ``since``, excursion from the position at
+        ``station_at``, effort and saturation over ``window`` [s]."""
+        a, b = window
+        t = self.t
+        inside = (t >= a) & (t <= b)
+        station = _interp(t, self.pos, station_at)
+        excursion = np.linalg.norm(self.pos - station, axis=1)
+        sub = t[inside]
+        rec = _settle(sub, (self.err_deg[inside] <= self.tol_deg) & self.rate_ok[inside], since)
+        rec_in = _settle(sub, (self.inner_deg[inside] <= self.tol_deg) & self.rate_ok[inside],
+                         since)
+        return dict(
+            peak_deviation_deg=float(np.max(self.err_deg[inside])),
+            recovery_time_s=rec, recovered=rec is not None, recovery_time_inner_s=rec_in,
+            recovered_inner=rec_in is not None,
+            peak_position_excursion_m=float(np.max(excursion[inside])),
+            final_position_excursion_m=float(np.linalg.norm(_interp(t, self.pos, b) - station)),
+            control_effort=_held_integral(t, self.effort, a, b),
+            saturation_time_s=_held_integral(t, self.saturated, a, b))
+
+
+@dataclass(frozen=True)
+class Figures:
+    """The numbers a response is judged by, one per :class:`ShotMetrics` number (None where a
+    number does not apply or is missing).
+
+    Parameters
+    ----------
+    exit_error_deg, exit_elevation_deg, exit_azimuth_deg, peak_deviation_deg : float or None
+        As :class:`ShotMetrics` [deg].
+    recovery_time_s, recovery_time_inner_s : float or None
+        As :class:`ShotMetrics` [s].
+    peak_position_excursion_m, final_position_excursion_m : float or None
+        As :class:`ShotMetrics` [m].
+    control_effort : float or None
+        As :class:`ShotMetrics` [``control_effort_unit``].
+    saturation_time_s : float or None
+        As :class:`ShotMetrics` [s].
+    control_effort_unit : str
+        Unit of ``control_effort``.
+    """
+
+    exit_error_deg: float | None
+    exit_elevation_deg: float | None
+    exit_azimuth_deg: float | None
+    peak_deviation_deg: float | None
+    recovery_time_s: float | None
+    recovery_time_inner_s: float | None
+    peak_position_excursion_m: float | None
+    final_position_excursion_m: float | None
+    control_effort: float | None
+    saturation_time_s: float | None
+    control_effort_unit: str
+
+    def as_dict(self, *, signed: bool = True) -> dict[str, float | None]:
+        """Values under unit-suffixed keys (``control_effort_N2s``); the signed exit
+        elevation and azimuth only with ``signed``."""
+        return {(effort_key(self.control_effort_unit) if name == "control_effort" else name):
+                getattr(self, name) for name in _NUMERIC if signed or name not in _SIGNED}
+
+
+@dataclass(frozen=True)
+class Summary:
+    """A response's figures over its shots, or over the whole run when nothing fired.
+
+    Parameters
+    ----------
+    n_shots : int
+        Shots judged (0: the run was judged as a whole, :func:`response_summary`).
+    status : str
+        ``"unstable"`` if any shot's run diverged, else ``"ok"``.
+    recovered_all, recovered_inner_all : bool
+        Whether every shot (the run) settled onto the aim and onto the commanded attitude.
+    worst, mean : Figures
+        Worst and mean of each number over the shots. The signed exit elevation and azimuth
+        have no worst (None). A number missing for any shot has neither.
+    """
+
+    n_shots: int
+    status: str
+    recovered_all: bool
+    recovered_inner_all: bool
+    worst: Figures
+    mean: Figures
+
+    def as_dict(self) -> dict[str, Any]:
+        """``n_shots``, ``status``, the flags, then ``<number>_max`` and ``<number>_mean``."""
+        out: dict[str, Any] = {"n_shots": self.n_shots, "status": self.status,
+                               "recovered_all": self.recovered_all,
+                               "recovered_inner_all": self.recovered_inner_all}
+        for name in _NUMERIC:
+            key = effort_key(self.worst.control_effort_unit) if name == "control_effort" \
+                else name
+            if name not in _SIGNED:
+                out[f"{key}_max"] = getattr(self.worst, name)
+            out[f"{key}_mean"] = getattr(self.mean, name)
+        return out
+
+
+def summary(metrics: Sequence[ShotMetrics]) -> Summary:
+    """Worst and mean of each per-shot number over the shots.
 
     The signed exit elevation and azimuth have a mean only (their maximum is no worst case).
 
@@ -331,19 +388,45 @@ def summary(metrics: Sequence[ShotMetrics]) -> dict[str, Any]:
     """
     if not metrics:
         raise ValueError("no shots to summarise")
-    rows = [m.as_dict() for m in metrics]
-    out: dict[str, Any] = {"n_shots": len(rows),
-                           "status": "unstable" if any(m.status != "ok" for m in metrics)
-                           else "ok",
-                           "recovered_all": all(m.recovered for m in metrics),
-                           "recovered_inner_all": all(m.recovered_inner for m in metrics)}
-    for key in rows[0]:
-        if key in ("shot", "fired_s", "status", "window_start_s", "window_end_s", "recovered",
-                   "recovered_inner"):
-            continue
-        values = [r[key] for r in rows]
-        complete = all(v is not None for v in values)
-        if key not in _SIGNED:
-            out[f"{key}_max"] = float(np.max(values)) if complete else None
-        out[f"{key}_mean"] = float(np.mean(values)) if complete else None
-    return out
+    unit = metrics[0].control_effort_unit
+
+    def over(reduce: Any, name: str, signed_too: bool) -> float | None:
+        values = [getattr(m, name) for m in metrics]
+        if (name in _SIGNED and not signed_too) or any(v is None for v in values):
+            return None
+        return float(reduce(values))
+
+    figures = {how: Figures(**{n: over(reduce, n, how == "mean") for n in _NUMERIC},
+                            control_effort_unit=unit)
+               for how, reduce in (("worst", np.max), ("mean", np.mean))}
+    return Summary(n_shots=len(metrics),
+                   status="unstable" if any(m.status != "ok" for m in metrics) else "ok",
+                   recovered_all=all(m.recovered for m in metrics),
+                   recovered_inner_all=all(m.recovered_inner for m in metrics), **figures)
+
+
+def response_summary(traj: Trajectory, *, trim_u: np.ndarray, aim: np.ndarray | None = None,
+                     tol_deg: float = 0.5, tol_rate_deg_s: float = 5.0,
+                     launcher_direction: Sequence[float] | None = None) -> Summary:
+    """A run in which nothing fired, judged as a whole (the thesis's recovery from initial
+    body rates).
+
+    The window is the whole run :math:`[0, t_{end}]`: the peak deviation from the aim, the
+    recovery time from :math:`t = 0` (the tolerances of :func:`shot_metrics`), the excursion
+    from the starting position, the effort and the saturation time; there is no exit. Every
+    number is None when the run diverged.
+    """
+    aim, effort_unit = _checked(traj, aim)
+    blank = dict.fromkeys(_NUMERIC)
+    if _diverged(traj):
+        none = Figures(**blank, control_effort_unit=effort_unit)
+        return Summary(n_shots=0, status="unstable", recovered_all=False,
+                       recovered_inner_all=False, worst=none, mean=none)
+    series = _Series.of(traj, trim_u=trim_u, aim=aim, tol_deg=tol_deg,
+                        tol_rate_deg_s=tol_rate_deg_s, launcher_direction=launcher_direction)
+    judged = series.window((float(traj.t[0]), float(traj.t[-1])), since=float(traj.t[0]),
+                           station_at=float(traj.t[0]))
+    recovered, inner = judged.pop("recovered"), judged.pop("recovered_inner")
+    figures = Figures(**(blank | judged), control_effort_unit=effort_unit)
+    return Summary(n_shots=0, status="ok", recovered_all=recovered, recovered_inner_all=inner,
+                   worst=figures, mean=figures)

@@ -1,36 +1,42 @@
-"""The main job's validation stage: every design through the same scenarios, one results value.
+"""The main job's validation stage: every design through the same scenarios, one typed result.
 
-Each design is built, checked for closed-loop stability, and simulated on the nonlinear model
-through a single shot (at several trigger delays) and a burst. A design that fails to build,
-is unstable or fails in simulation is recorded with its reason and does not stop the others.
+Each design is built, checked for closed-loop stability (designs with a closed-form law), and
+simulated on the nonlinear model through a single shot (at several trigger delays) and a
+burst. A design that fails to build, is unstable or fails in simulation is recorded with its
+reason and does not stop the others; a design is ``ok`` only if every scenario it is judged on
+ran. An interrupt (Ctrl-C) is never recorded as a design's failure: it stops the job.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import traceback
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
 import numpy as np
 
 from recoilctl.design.controller import Controller
-from recoilctl.design.stability import require_stable
+from recoilctl.design.gains import GainTable
+from recoilctl.design.kind import DesignFactory
+from recoilctl.design.stability import UnstableError, require_stable
+from recoilctl.interrupts import stop_if, watching
 from recoilctl.linearize.linear_model import linearize
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.trim import OperatingPoint
-from recoilctl.validate.evaluate import Evaluation, Judging, evaluate
+from recoilctl.validate.evaluate import Judging, Metrics, evaluate
+from recoilctl.validate.metrics import Summary
+from recoilctl.validate.pattern import BurstStatistics
 from recoilctl.validate.scenario import Scenario
+from recoilctl.validate.trajectory import Trajectory
 
 JITTERS_MS = (0.0, 1.0, 2.0, 5.0)
 TRAJECTORY_POINTS = 600
 """Samples kept per trajectory in the results (the full trajectory goes to CSV)."""
 PATTERN_POINTS = 2000
 """Predicted hits kept per burst pattern in the results (of the Monte-Carlo draw)."""
-
-DesignFactory = Callable[[tuple[float, ...], float], Controller]
-"""Builds a design for a scenario's commanded shot times [s] and trigger jitter [s]: designs
-that anticipate the shot (a preview MPC) are told what a flight controller would know."""
+JITTER_KEYS = ("exit_error_deg", "peak_deviation_deg", "recovery_time_s", "status")
+"""What the results keep of each trigger-delay run."""
 
 
 @dataclass(frozen=True)
@@ -53,120 +59,252 @@ class RunScenarios:
     jitters_ms: tuple[float, ...] = JITTERS_MS
 
 
-def _decimate(traj_dict: dict[str, Any], n: int) -> dict[str, Any]:
-    t = traj_dict["t"]
-    step = max(1, len(t) // n)
-    keep = slice(None, None, step)
-    return {"t": t[keep],
-            "states": {k: v[keep] for k, v in traj_dict["states"].items()},
-            "controls": {k: v[keep] for k, v in traj_dict["controls"].items()},
-            "shots": traj_dict["shots"], "units": traj_dict["units"]}
+def _decimate(traj: Trajectory, n: int) -> dict[str, Any]:
+    data = traj.as_dict()
+    keep = slice(None, None, max(1, len(data["t"]) // n))
+    return {"t": data["t"][keep],
+            "states": {k: v[keep] for k, v in data["states"].items()},
+            "controls": {k: v[keep] for k, v in data["controls"].items()},
+            "shots": data["shots"], "units": data["units"],
+            "aim_states": list(traj.pointing_states)}
 
 
-def _headline(ev: Evaluation) -> dict[str, Any]:
-    metrics = ev.metrics()
-    return {k: v for k, v in metrics.items() if k not in ("per_shot", "summary", "burst")}
+@dataclass(frozen=True)
+class BurstResult:
+    """A design's burst: the pattern statistics, the per-shot summary and the exits.
+
+    Parameters
+    ----------
+    statistics : BurstStatistics or None
+        Accuracy, precision and predicted pattern (None with fewer than two shots).
+    summary : Summary
+        Worst and mean of each per-shot number.
+    exits : tuple of (float, float)
+        Each shot's exit elevation and azimuth [deg].
+    """
+
+    statistics: BurstStatistics | None
+    summary: Summary
+    exits: tuple[tuple[float | None, float | None], ...]
+
+    def as_dict(self) -> dict[str, Any]:
+        """``metrics`` (the statistics), ``summary``, ``points`` (at most
+        :data:`PATTERN_POINTS` predicted hits [m]) and ``exit`` ([elevation, azimuth] [deg])."""
+        stats = self.statistics
+        points = stats.points[:PATTERN_POINTS].tolist() if stats is not None else []
+        return {"metrics": stats.as_dict() if stats is not None else None,
+                "summary": self.summary.as_dict(), "points": points,
+                "exit": [list(e) for e in self.exits]}
 
 
-def _has_law(controller: Controller) -> bool:
-    return hasattr(controller, "law")
+@dataclass(frozen=True)
+class DesignResult:
+    """One design's results in the main job.
+
+    Parameters
+    ----------
+    kind : str or None
+        The design's kind (None if it failed before it was built).
+    status : str
+        ``"ok"``; ``"unstable"`` (the closed loop diverges: a result, not a failure);
+        ``"failed"`` (it could not be built or its single shot did not run); or
+        ``"failed: <parts>"`` naming the scenarios that did not run (``"jitter 5 ms"``,
+        ``"burst"``) while the single shot did.
+    error : str or None
+        What went wrong, per failed part.
+    rate_hz : float or None
+        Sample rate [Hz].
+    gain_table : GainTable or None
+        The design's gains.
+    single : Metrics or None
+        The single shot without trigger delay.
+    trajectory : Trajectory or None
+        The single shot's response.
+    controller_stats : Mapping
+        Run statistics of the single shot (MPC solve times, fallbacks).
+    jitter : Mapping[str, Mapping]
+        Per trigger delay [ms, as text] the :data:`JITTER_KEYS` of its single shot.
+    burst : BurstResult or None
+        The burst.
+    ocp_gap : float or None
+        Peak deviation over the physical-limit OCP's (1 = as good as any controller can be).
+    traceback : str or None
+        Where a failure was raised (for the record, not the report).
+    """
+
+    kind: str | None
+    status: str
+    error: str | None = None
+    rate_hz: float | None = None
+    gain_table: GainTable | None = None
+    single: Metrics | None = None
+    trajectory: Trajectory | None = field(default=None, repr=False, compare=False)
+    controller_stats: Mapping[str, Any] = field(default_factory=dict)
+    jitter: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    burst: BurstResult | None = None
+    ocp_gap: float | None = None
+    traceback: str | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def failed(self) -> bool:
+        """Whether any part of the design's judging did not run."""
+        return self.status.startswith("failed")
+
+    def as_dict(self) -> dict[str, Any]:
+        """The ``results.json`` entry of the design."""
+        out: dict[str, Any] = {"kind": self.kind, "status": self.status, "error": self.error}
+        if self.gain_table is not None:
+            out.update(rate_hz=self.rate_hz, gain_table=self.gain_table.as_dict())
+        if self.single is not None:
+            out["single"] = {"metrics": self.single.headline(),
+                             "trajectory": _decimate(self.trajectory, TRAJECTORY_POINTS)}
+            out["controller_stats"] = dict(self.controller_stats)
+            out["jitter"] = {k: dict(v) for k, v in self.jitter.items()}
+        if self.burst is not None:
+            out["burst"] = self.burst.as_dict()
+        if self.traceback is not None:
+            out["traceback"] = self.traceback
+        out["ocp_gap"] = self.ocp_gap
+        return out
+
+    def metrics_entry(self) -> dict[str, Any]:
+        """The ``metrics.json`` entry: status, error, the single shot's figures, the gap."""
+        head = self.single.headline() if self.single is not None else {}
+        # The design's status, not its single shot's (the single shot may be ok while a
+        # later scenario failed).
+        return {"status": self.status, "error": self.error,
+                **{k: v for k, v in head.items() if k != "status"}, "ocp_gap": self.ocp_gap}
+
+
+def _failure(err: BaseException) -> str:
+    return f"{type(err).__name__}: {err}"
 
 
 def evaluate_design(model: PlantModel, op: OperatingPoint, factory: DesignFactory,
                     scenarios: RunScenarios, judging: Judging, *,
                     launcher_direction: tuple[float, float, float] | None = None
-                    ) -> tuple[dict[str, Any], Evaluation | None]:
-    """Build one design and judge it on every scenario.
+                    ) -> DesignResult:
+    """Build one design and judge it on every scenario (module docstring).
 
-    Returns
-    -------
-    entry : dict
-        The design's results entry (``kind``, ``status``, ``error``, ``gain_table``, ``single``,
-        ``jitter``, ``burst``, ``controller_stats``).
-    single : Evaluation or None
-        The single-shot evaluation (for the CSV trajectory), ``None`` on failure.
+    Raises
+    ------
+    KeyboardInterrupt
+        When the user interrupted, whatever a solver made of it.
     """
-    entry: dict[str, Any] = {"kind": None, "status": "failed", "error": None}
+    kw = dict(trim_u=op.u, judging=judging, launcher_direction=launcher_direction)
 
     def build(scenario: Scenario) -> Controller:
         return factory(tuple(scenario.shots), scenario.trigger_jitter)
 
-    try:
-        controller = build(scenarios.single)
-        entry.update(kind=controller.kind, rate_hz=controller.rate_hz,
-                     gain_table=controller.gain_table().as_dict())
-        if _has_law(controller):
-            require_stable(linearize(model, op, controller=controller))
-        kw = dict(trim_u=op.u, judging=judging, launcher_direction=launcher_direction)
-        single = evaluate(model, controller, scenarios.single, **kw)
-        entry["single"] = {"metrics": _headline(single),
-                           "trajectory": _decimate(single.trajectory.as_dict(),
-                                                   TRAJECTORY_POINTS)}
-        entry["controller_stats"] = single.controller_stats
-        entry["jitter"] = {}
+    with watching() as interrupted:
+        result = DesignResult(kind=None, status="failed")
+        try:
+            controller = build(scenarios.single)
+            result = dataclasses.replace(result, kind=controller.kind, rate_hz=controller.rate_hz,
+                                         gain_table=controller.gain_table())
+            if controller.law is not None:
+                require_stable(linearize(model, op, controller=controller))
+            single = evaluate(model, controller, scenarios.single, **kw)
+        except Exception as err:  # noqa: BLE001 -- one design's failure must not hide the others
+            if interrupted():
+                raise KeyboardInterrupt from None
+            return dataclasses.replace(
+                result, status="unstable" if isinstance(err, UnstableError) else "failed",
+                error=_failure(err), traceback=traceback.format_exc(limit=3))
+        stop_if(interrupted)
+        metrics = single.metrics()
+        result = dataclasses.replace(
+            result, status="unstable" if metrics.status == "unstable" else "ok", single=metrics,
+            trajectory=single.trajectory, controller_stats=single.controller_stats)
+        failed: dict[str, str] = {}
+        jitter: dict[str, dict[str, Any]] = {}
         for ms in scenarios.jitters_ms:
             jittered = dataclasses.replace(scenarios.single, trigger_jitter=ms * 1e-3)
-            m = evaluate(model, build(jittered), jittered, **kw).metrics()
-            entry["jitter"][f"{ms:g}"] = {k: m[k] for k in ("exit_error_deg",
-                                                            "peak_deviation_deg",
-                                                            "recovery_time_s", "status")}
-        burst = evaluate(model, build(scenarios.burst), scenarios.burst, **kw)
-        entry["burst"] = {
-            "metrics": burst.burst.as_dict() if burst.burst is not None else None,
-            "summary": burst.summary,
-            "points": (burst.burst.points[:PATTERN_POINTS].tolist()
-                       if burst.burst is not None and burst.burst.points is not None else []),
-            "exit": [[m.exit_elevation_deg, m.exit_azimuth_deg] for m in burst.shots]}
-        status = single.summary["status"]
-        entry["status"] = "unstable" if status == "unstable" else "ok"
-        return entry, single
-    except Exception as err:  # noqa: BLE001 -- one design's failure must not hide the others
-        entry["status"] = "unstable" if type(err).__name__ == "UnstableError" else "failed"
-        entry["error"] = f"{type(err).__name__}: {err}"
-        entry["traceback"] = traceback.format_exc(limit=3)
-        return entry, None
+            try:
+                head = evaluate(model, build(jittered), jittered, **kw).metrics().headline()
+                jitter[f"{ms:g}"] = {k: head[k] for k in JITTER_KEYS}
+            except Exception as err:  # noqa: BLE001 -- recorded as this part's failure
+                if interrupted():
+                    raise KeyboardInterrupt from None
+                failed[f"jitter {ms:g} ms"] = _failure(err)
+            stop_if(interrupted)
+        burst = None
+        try:
+            ev = evaluate(model, build(scenarios.burst), scenarios.burst, **kw)
+            burst = BurstResult(statistics=ev.burst, summary=ev.summary, exits=tuple(
+                (m.exit_elevation_deg, m.exit_azimuth_deg) for m in ev.shots))
+        except Exception as err:  # noqa: BLE001 -- recorded as this part's failure
+            if interrupted():
+                raise KeyboardInterrupt from None
+            failed["burst"] = _failure(err)
+        stop_if(interrupted)
+    if failed:
+        result = dataclasses.replace(
+            result, status="failed: " + ", ".join(failed),
+            error="; ".join(f"{part}: {why}" for part, why in failed.items()))
+    return dataclasses.replace(result, jitter=jitter, burst=burst)
 
 
-def verdict(designs: Mapping[str, dict[str, Any]]) -> dict[str, Any]:
+@dataclass(frozen=True)
+class Verdict:
+    """The best design for aim, and why, in one sentence.
+
+    Parameters
+    ----------
+    best : str or None
+        Its name (None when no design held the vehicle through the shot).
+    text : str
+        The sentence.
+    """
+
+    best: str | None
+    text: str
+
+    def as_dict(self) -> dict[str, Any]:
+        """``{"best", "text"}``."""
+        return {"best": self.best, "text": self.text}
+
+
+def verdict(designs: Mapping[str, DesignResult]) -> Verdict:
     """The best design for aim: smallest peak deviation around the shot among those that held.
 
     Ties on peak deviation (within 1 %) go to the faster recovery.
     """
-    ok = {n: d["single"]["metrics"] for n, d in designs.items()
-          if d["status"] == "ok" and d["single"]["metrics"].get("peak_deviation_deg") is not None}
+    ok = {n: d.single.worst for n, d in designs.items()
+          if d.status == "ok" and d.single is not None
+          and d.single.worst.peak_deviation_deg is not None}
     if not ok:
-        return {"best": None, "text": "No design held the vehicle through the shot."}
+        return Verdict(None, "No design held the vehicle through the shot.")
 
     def key(name: str) -> tuple[float, float]:
         m = ok[name]
-        rec = m.get("recovery_time_s")
-        return (round(m["peak_deviation_deg"], 2), rec if rec is not None else np.inf)
+        rec = m.recovery_time_s
+        return (round(m.peak_deviation_deg, 2), rec if rec is not None else np.inf)
 
     best = min(ok, key=key)
     m = ok[best]
-    rec = m.get("recovery_time_s")
+    rec = m.recovery_time_s
     rec_text = f"recovers within tolerance after {rec:.2f} s" if rec is not None else \
         "does not settle back onto the aim within the run"
+    exit_text = (f"{m.exit_error_deg:.3f} deg at projectile exit" if m.exit_error_deg is not None
+                 else "no projectile exit")
     text = (f"{best} keeps the attitude closest to the aim around the shot "
-            f"({m['peak_deviation_deg']:.2f} deg peak deviation, "
-            f"{m['exit_error_deg']:.3f} deg at projectile exit) and {rec_text}; its peak "
-            f"position excursion is {m['peak_position_excursion_m']:.3f} m.")
-    return {"best": best, "text": text}
+            f"({m.peak_deviation_deg:.2f} deg peak deviation, {exit_text}) and {rec_text}; its "
+            f"peak position excursion is {m.peak_position_excursion_m:.3f} m.")
+    return Verdict(best, text)
 
 
 def validate_designs(model: PlantModel, op: OperatingPoint,
                      designs: Mapping[str, DesignFactory], scenarios: RunScenarios,
-                     judging: Judging, *, launcher_direction=None,
+                     judging: Judging, *,
+                     launcher_direction: tuple[float, float, float] | None = None,
                      progress: Callable[[str], None] | None = None
-                     ) -> tuple[dict[str, dict[str, Any]], dict[str, Evaluation]]:
-    """Judge every design; returns the results entries and the single-shot evaluations."""
-    entries, singles = {}, {}
+                     ) -> dict[str, DesignResult]:
+    """Judge every design, in order; each result carries its single-shot trajectory."""
+    results = {}
     for name, factory in designs.items():
         if progress:
             progress(name)
-        entry, single = evaluate_design(model, op, factory, scenarios, judging,
+        results[name] = evaluate_design(model, op, factory, scenarios, judging,
                                         launcher_direction=launcher_direction)
-        entries[name] = entry
-        if single is not None:
-            singles[name] = single
-    return entries, singles
+    return results

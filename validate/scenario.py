@@ -53,8 +53,8 @@ class Scenario:
         Output sample spacing [s].
     x0 : numpy.ndarray
         Initial plant state (full vector, actuator states included).
-    pulse : Pulse
-        Recoil force–time pulse of every shot [N over s].
+    pulse : Pulse or None
+        Recoil force–time pulse of every shot [N over s]; None when nothing fires.
     recoil_input : numpy.ndarray
         Disturbance vector per newton of recoil, :math:`d(t) = b\\,R(t)`
         (:func:`recoilctl.ocp.mount.recoil_input`).
@@ -74,7 +74,7 @@ class Scenario:
     t_end: float
     output_dt: float
     x0: np.ndarray
-    pulse: Pulse
+    pulse: Pulse | None
     recoil_input: np.ndarray
     shots: tuple[float, ...] = ()
     trigger_jitter: float = 0.0
@@ -91,6 +91,8 @@ class Scenario:
                 raise ValueError(f"{name} must be >= 0 s (got {getattr(self, name)!r})")
         if any(not 0.0 <= t <= self.t_end for t in self.shots):
             raise ValueError(f"shot times must lie in [0, t_end = {self.t_end:g} s]")
+        if self.shots and self.pulse is None:
+            raise ValueError("shots need the launcher's recoil pulse")
 
     def shot_events(self) -> tuple[ShotEvent, ...]:
         """The shots with their seeded trigger delays."""

@@ -3,9 +3,10 @@
 The controller runs at :math:`t_k = k / f_s` and its command is held (zero-order hold) until
 :math:`t_{k+1}`; the plant is the nonlinear CasADi model, integrated by SUNDIALS CVODES
 through ``casadi.integrator``. A recoil pulse lasts well under a millisecond while a sample
-lasts milliseconds, so the time line is cut at every sample, output time, sensor reading and at
-each pulse's start, end and interior breakpoints, and inside a pulse the step is bounded by a
-fiftieth of the segment: the integrator never steps over the kick.
+lasts milliseconds, so the integration restarts at every sample and at each pulse's start, end
+and interior breakpoints, with the output times and sensor readings between them as points of
+its output grid; inside a pulse every segment between two such points is integrated alone with
+the step bounded by a fiftieth of it: the integrator never steps over the kick.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import casadi as ca
 import numpy as np
 
 from recoilctl.design.controller import Controller
+from recoilctl.interrupts import stop_if, watching
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.recoil import Pulse
 from recoilctl.ocp.signals import index_of
@@ -34,25 +36,39 @@ def _grid(t_end: float, dt: float) -> np.ndarray:
     return np.arange(n + 1) * dt
 
 
-def _integrators(model: PlantModel, pulse: Pulse, b: np.ndarray, rtol: float, atol: float
-                 ) -> tuple[ca.Function, ca.Function]:
-    """Segment integrators on normalised time: ``x(1)`` from ``x(0)``, ``[u, t0, h, fired, on]``.
+class _Segments:
+    """CVODES integrators on normalised time ``s`` in [0, 1]: ``x`` at the grid fractions of one
+    segment from ``x(0)``, for ``u = [command, t0, h, fired, on]``.
 
-    The second bounds the step to a fiftieth of the segment, for segments inside a pulse.
+    One integrator per distinct output grid (a sample period's regular outputs share one),
+    and the pulse's, whose step is bounded to a fiftieth of its segment; without a pulse
+    nothing fires and the recoil force is zero.
     """
-    x = ca.MX.sym("x", model.nx)
-    u = ca.MX.sym("u", model.nu)
-    seg = ca.MX.sym("seg", 4)  # segment start [s], length [s], pulse start [s], pulse on
-    s = ca.MX.sym("s")
-    t = seg[0] + s * seg[1]
-    force = seg[3] * pulse.casadi_force(t - seg[2])
-    dae = {"x": x, "u": ca.vertcat(u, seg), "t": s,
-           "ode": seg[1] * model.f(x, u, ca.DM(b) * force, model.p)}
-    opts = {"reltol": rtol, "abstol": atol, "max_num_steps": 100000}
-    free = ca.integrator("segment", "cvodes", dae, 0.0, 1.0, opts)
-    bounded = ca.integrator("pulse_segment", "cvodes", dae, 0.0, 1.0,
-                            dict(opts, max_step_size=1.0 / _STEPS_PER_PULSE))
-    return free, bounded
+
+    def __init__(self, model: PlantModel, pulse: Pulse | None, b: np.ndarray, rtol: float,
+                 atol: float):
+        x = ca.MX.sym("x", model.nx)
+        u = ca.MX.sym("u", model.nu)
+        seg = ca.MX.sym("seg", 4)  # segment start [s], length [s], pulse start [s], pulse on
+        s = ca.MX.sym("s")
+        t = seg[0] + s * seg[1]
+        force = seg[3] * pulse.casadi_force(t - seg[2]) if pulse is not None else ca.MX(0)
+        self._dae = {"x": x, "u": ca.vertcat(u, seg), "t": s,
+                     "ode": seg[1] * model.f(x, u, ca.DM(b) * force, model.p)}
+        # SUNDIALS would print its own failure lines; a failure is reported as SimulationError.
+        self._opts = {"reltol": rtol, "abstol": atol, "max_num_steps": 100000,
+                      "disable_internal_warnings": True, "expand": True}
+        self._made: dict[tuple[tuple[float, ...], bool], ca.Function] = {}
+
+    def __call__(self, grid: tuple[float, ...], in_pulse: bool) -> ca.Function:
+        """The integrator with outputs at ``grid`` (fractions ending in 1)."""
+        key = (grid, in_pulse)
+        if key not in self._made:
+            opts = dict(self._opts, max_step_size=1.0 / _STEPS_PER_PULSE) if in_pulse \
+                else self._opts
+            self._made[key] = ca.integrator("segment", "cvodes", self._dae, 0.0, list(grid),
+                                            opts)
+        return self._made[key]
 
 
 def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
@@ -74,8 +90,9 @@ def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
     Returns
     -------
     Trajectory
-        Sampled at ``scenario.output_dt``. If the attitude passes 90 degrees or the state
-        becomes non-finite, the simulation stops there and ``info["diverged"]`` gives the time.
+        Sampled at ``scenario.output_dt``. If an aim or attitude angle passes 90 degrees or the
+        state becomes non-finite, the simulation stops there and ``info["diverged"]`` gives the
+        time.
     """
     if controller.states != model.states or controller.controls != model.controls:
         raise ValueError(f"controller {controller.kind} was not designed for {model.name}")
@@ -84,7 +101,7 @@ def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
     events = scenario.shot_events()
     b = np.asarray(scenario.recoil_input, dtype=float)
     pulse = scenario.pulse
-    free, bounded = _integrators(model, pulse, b, rtol, atol)
+    segments = _Segments(model, pulse, b, rtol, atol)
 
     t_end = scenario.t_end
     samples = np.round(_grid(t_end, 1.0 / controller.rate_hz), _RESOLUTION)
@@ -97,6 +114,10 @@ def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
     line = line[(line >= 0.0) & (line <= t_end)]
     is_sample = np.isin(line, samples)
     is_output = np.isin(line, outputs)
+    # The integrator restarts at samples (a new command), at the pulses' breakpoints and at
+    # the end; outputs and readings between them are points of its output grid.
+    restart = np.flatnonzero(is_sample | np.isin(line, breaks))
+    restart = np.union1d(restart, [0, len(line) - 1])
     where = {t: i for i, t in enumerate(line)}
 
     def active(a: float, c: float) -> ShotEvent | None:
@@ -106,9 +127,11 @@ def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
         return None
 
     def recoil(t: float) -> np.ndarray:
-        return b * sum(float(pulse.force(t - ev.fired)) for ev in events)
+        return b * sum(float(pulse.force(t - ev.fired)) for ev in events
+                       if ev.fired <= t <= ev.end)
 
-    attitude = [i for i, sig in enumerate(model.states) if sig.name in ("theta", "phi")]
+    attitude = [model.state_index(a) for a in dict.fromkeys(
+        model.aim + controller.attitude_states)]
     noise = np.array([scenario.sensor_noise.get(sig.name, 0.0) for sig in model.states])
     rng = np.random.default_rng([scenario.seed, 2])
     states = np.empty((len(line), model.nx))
@@ -118,34 +141,58 @@ def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
     clipped, attitude_cmd = False, np.zeros(len(controller.attitude_states))
     rows: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, bool, np.ndarray]] = []
     diverged = None
-    last = len(line) - 1
-    for i, a in enumerate(line):
+
+    def advance(i: int, j: int) -> None:
+        """States at ``line[i+1..j]`` from ``states[i]``, holding ``u``."""
+        a, c = line[i], line[j]
+        ev = active(a, c)
+        if ev is not None and j > i + 1:  # inside a pulse: one segment per point
+            for k in range(i, j):
+                advance(k, k + 1)
+            return
+        grid = tuple(np.round((line[i + 1:j + 1] - a) / (c - a), _RESOLUTION))
+        seg = [a, c - a, ev.fired if ev is not None else 0.0, 1.0 if ev is not None else 0.0]
+        try:
+            xf = segments(grid, ev is not None)(x0=states[i], u=np.concatenate([u, seg]))["xf"]
+            states[i + 1:j + 1] = np.asarray(xf).reshape(model.nx, -1).T
+        except (RuntimeError, SystemError) as err:
+            if interrupted():  # CasADi reports the user's Ctrl-C as a failed step
+                raise KeyboardInterrupt from None
+            raise SimulationError(f"integration failed at t = {a:.6g} s: {err}") from None
+        stop_if(interrupted)  # CVODES may recover from the step the interrupt failed
+
+    def visit(i: int) -> None:
+        """At a restart point: the controller's sample (if it is one), then the output."""
+        nonlocal u, clipped, attitude_cmd
         if is_sample[i]:
-            reading = round(a - scenario.sensor_delay, _RESOLUTION)
+            reading = round(line[i] - scenario.sensor_delay, _RESOLUTION)
             measured = states[where[reading]] if reading > 0 else states[0]
             measured = measured + noise * rng.standard_normal(model.nx)
             attitude_cmd = controller.attitude_command(measured, controller.internal)
-            command = np.asarray(controller(float(a), measured), dtype=float)
+            command = np.asarray(controller(float(line[i]), measured), dtype=float)
             u = np.clip(command, model.u_min, model.u_max)
             clipped = bool(np.any(u != command))
         if is_output[i]:
-            rows.append((float(a), states[i], u, recoil(a), clipped, attitude_cmd))
-        if i == last:
-            break
-        c = line[i + 1]
-        ev = active(a, c)
-        integrator = bounded if ev is not None else free
-        seg = [a, c - a, ev.fired if ev is not None else 0.0, 1.0 if ev is not None else 0.0]
-        try:
-            xf = integrator(x0=states[i], u=np.concatenate([u, seg]))["xf"]
-        except RuntimeError as err:
-            raise SimulationError(f"integration failed at t = {a:.6g} s: {err}") from None
-        states[i + 1] = np.asarray(xf).ravel()
-        if (not np.all(np.isfinite(states[i + 1]))
-                or np.any(np.abs(states[i + 1][attitude]) > ATTITUDE_LIMIT)):
-            diverged = float(c)
-            rows.append((float(c), states[i + 1], u, recoil(c), clipped, attitude_cmd))
-            break
+            rows.append((float(line[i]), states[i], u, recoil(line[i]), clipped, attitude_cmd))
+
+    with watching() as interrupted:
+        for i, j in zip(restart[:-1], restart[1:]):
+            visit(i)
+            advance(i, j)
+            for k in range(i + 1, j + 1):
+                if (not np.all(np.isfinite(states[k]))
+                        or np.any(np.abs(states[k][attitude]) > ATTITUDE_LIMIT)):
+                    diverged = float(line[k])
+                    rows.append((diverged, states[k], u, recoil(line[k]), clipped,
+                                 attitude_cmd))
+                    break
+                if is_output[k] and k < j:
+                    rows.append((float(line[k]), states[k], u, recoil(line[k]), clipped,
+                                 attitude_cmd))
+            if diverged is not None:
+                break
+        else:
+            visit(len(line) - 1)
     t, x, us, d, sat, att = (np.asarray(col) for col in zip(*rows))
     info = {"plant": model.name, "controller": controller.kind,
             "rate_hz": controller.rate_hz, "diverged": diverged}
@@ -154,4 +201,4 @@ def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
                       disturbances=model.disturbances, shots=events,
                       saturated=sat.astype(bool), attitude_states=controller.attitude_states,
                       attitude_command=att.reshape(-1, len(controller.attitude_states)),
-                      info=info)
+                      info=info, aim_states=model.aim)

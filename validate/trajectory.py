@@ -40,6 +40,9 @@ class Trajectory:
         ``(N, len(attitude_states))`` [rad].
     info : dict
         Plant, controller kind and rate, solver statistics.
+    aim_states : tuple of str
+        The plant's states that point the barrel (:attr:`PlantModel.aim
+        <recoilctl.ocp.model.PlantModel.aim>`); empty: the same as ``attitude_states``.
     """
 
     t: np.ndarray
@@ -54,6 +57,13 @@ class Trajectory:
     attitude_states: tuple[str, ...] = ()
     attitude_command: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     info: dict[str, Any] = field(default_factory=dict)
+    aim_states: tuple[str, ...] = ()
+
+    @property
+    def pointing_states(self) -> tuple[str, ...]:
+        """The states the aim and exit metrics judge: ``aim_states``, else
+        ``attitude_states``."""
+        return self.aim_states or self.attitude_states
 
     def state(self, name: str) -> np.ndarray:
         """Time series of the state called ``name``."""

@@ -1,5 +1,6 @@
 """The main job: one reduced run of the default study (``--quick``, to stay within CI time) and
-the records, exports and report it leaves behind."""
+the records, exports and report it leaves behind. The job is called through its own module
+(:mod:`recoilctl.pipeline`, :mod:`recoilctl.records`), no CLI internals."""
 
 from __future__ import annotations
 
@@ -9,11 +10,14 @@ import re
 import numpy as np
 import pytest
 
-from recoilctl import cli
+from recoilctl import cli, pipeline
+from recoilctl.build import build_judging, build_plant, design_candidates
 from recoilctl.design.export import read_csv, read_json, read_toml, rebuild
 from recoilctl.ocp.trim import operating_point
-from recoilctl.study import build_plant, load_study, study_as_dict
-from recoilctl.validate.report import comparison_rows
+from recoilctl.records import write_run
+from recoilctl.report import comparison_rows
+from recoilctl.study import load_study, study_as_dict
+from recoilctl.validate.run import validate_designs
 
 FILES = ("results.json", "metrics.json", "study.json", "versions.json", "report.html",
          "report.md")
@@ -21,9 +25,10 @@ FILES = ("results.json", "metrics.json", "study.json", "versions.json", "report.
 
 @pytest.fixture(scope="module")
 def default_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("run")
-    results, status = cli.run_job(load_study(), out, quick=True)
-    return out, results, status
+    out = tmp_path_factory.mktemp("run") / "default"
+    result = pipeline.run(load_study(), quick=True)
+    write_run(result, out)
+    return out, result.results(), 1 if result.failed else 0
 
 
 def test_the_default_run_writes_every_record(default_run):
@@ -110,30 +115,6 @@ def test_compare_shows_what_changed(default_run, tmp_path, capsys):
     assert list(diff["changed"]) == ["lqr"]
 
 
-def test_a_failing_design_is_reported_and_does_not_hide_the_others(tmp_path, monkeypatch):
-    real = cli.design_candidates
-
-    def with_a_broken_one(study, model, op, *, tuned):
-        designs = {"study-pid": real(study, model, op, tuned=tuned)["study-pid"]}
-
-        def broken(shots, jitter):
-            raise RuntimeError("deliberately broken design")
-
-        designs["broken"] = broken
-        return designs
-
-    monkeypatch.setattr(cli, "design_candidates", with_a_broken_one)
-    results, status = cli.run_job(load_study(), tmp_path, quick=True)
-    assert status == 1
-    assert results["designs"]["broken"]["status"] == "failed"
-    assert "deliberately broken design" in results["designs"]["broken"]["error"]
-    assert results["designs"]["study-pid"]["status"] == "ok"
-    metrics = json.loads((tmp_path / "metrics.json").read_text())["designs"]
-    assert metrics["broken"]["error"].endswith("deliberately broken design")
-    assert "deliberately broken design" in (tmp_path / "report.md").read_text()
-    assert (tmp_path / "gains" / "study-pid.json").is_file()
-
-
 def test_bad_run_input_exits_2_and_writes_nothing(tmp_path, capsys):
     out = tmp_path / "never"
     assert cli.main(["run", "--out", str(out), "--set", "plant.params.m=-1"]) == 2
@@ -145,11 +126,11 @@ def test_reruns_give_the_same_numbers():
     study = load_study(None, ("scenario.trigger_jitter=0.003",))
     model = build_plant(study)
     op = operating_point(model)
-    designs = {k: v for k, v in cli.design_candidates(study, model, op, tuned=None).items()
+    designs = {k: v for k, v in design_candidates(study, model, op, tuned=None).items()
                if k == "study-pid"}
-    scenarios = cli._run_scenarios(study, model, op, quick=True)
-    runs = [cli.validate_designs(model, op, designs, scenarios, cli.build_judging(study))[0]
+    scenarios = pipeline.run_scenarios(study, model, op, quick=True)
+    runs = [validate_designs(model, op, designs, scenarios, build_judging(study))
             for _ in range(2)]
     for name in designs:
-        a, b = (json.loads(json.dumps(r[name])) for r in runs)
+        a, b = (json.loads(json.dumps(r[name].as_dict())) for r in runs)
         assert a == b, name

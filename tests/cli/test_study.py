@@ -106,7 +106,7 @@ def test_bad_scenarios_name_the_key(tmp_path, text, message):
 
 def test_build_scenario_applies_initial_state_and_launcher(tmp_path):
     from recoilctl.ocp.trim import operating_point
-    from recoilctl.study import build_controller, build_plant, build_scenario
+    from recoilctl.build import build_controller, build_plant, build_scenario
 
     study = _study(tmp_path, "initial = {theta_dot = 1.745}\ntrigger_jitter = 0.002\n",
                    '[controller]\nkind = "pid"\nrate_hz = 500\nsaturate = true\n'
@@ -124,7 +124,7 @@ def test_build_scenario_applies_initial_state_and_launcher(tmp_path):
 
 def test_state_feedback_designs_from_the_study(tmp_path):
     from recoilctl.ocp.trim import operating_point
-    from recoilctl.study import build_controller, build_plant
+    from recoilctl.build import build_controller, build_plant
 
     lqr_study = load_study(None, ("controller.gains={}", "controller.kind=lqr",
                                   'controller.integral=["x"]',
@@ -151,11 +151,14 @@ def test_state_feedback_designs_from_the_study(tmp_path):
      "controller: poles: the plant has 8 states"),
     (("controller.gains={}", "controller.kind=lqr", "controller.weights={Q={theta=-1}}"),
      "controller.weights.Q.theta: must be >= 0"),
-    (("controller.kind=lqr",), "controller.gains.kp_theta: unknown key"),
+    # Switching the kind drops the file's pid gains (issue 8, defect 3); a gain given for a
+    # kind that takes none is still an error.
+    (("controller.kind=lqr", "controller.gains.kp_theta=3"),
+     "controller.gains.kp_theta: kind 'lqr' takes no gains"),
 ])
 def test_bad_state_feedback_settings(settings, message):
     from recoilctl.ocp.trim import operating_point
-    from recoilctl.study import build_controller, build_plant
+    from recoilctl.build import build_controller, build_plant
 
     with pytest.raises(StudyError, match=re.escape(message)):
         study = load_study(None, settings)

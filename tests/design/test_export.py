@@ -24,7 +24,8 @@ from recoilctl.design.export import (ExportError, export_all, from_csv, from_jso
                                      write_json)
 from recoilctl.design.gains import Gain, GainTable
 from recoilctl.ocp.trim import operating_point
-from recoilctl.study import build_controller, build_plant, load_study
+from recoilctl.build import build_controller, build_plant
+from recoilctl.study import load_study
 
 STUDIES = Path(__file__).resolve().parents[1] / "cli" / "studies"
 OVERRIDES = {
@@ -303,7 +304,7 @@ def test_failing_serialiser_writes_nothing(designs, tmp_path, monkeypatch):
     def broken(*args, **kwargs):
         raise RuntimeError("serialiser failed")
 
-    monkeypatch.setattr(export, "to_toml", broken)
+    monkeypatch.setattr(export.files, "to_toml", broken)  # export_all renders through files
     with pytest.raises(RuntimeError, match="serialiser failed"):
         export_all(ctrl, tmp_path / "old", name="pid", study_params=params)
     assert {p: p.read_bytes() for p in (tmp_path / "old").iterdir()} == before

@@ -24,8 +24,8 @@ from recoilctl.ocp.params import param
 from recoilctl.ocp.recoil import pulse
 from recoilctl.ocp.signals import Signal
 from recoilctl.ocp.trim import operating_point
-from recoilctl.study import (build_controller, build_judging, build_plant, build_scenario,
-                             load_study)
+from recoilctl.build import build_controller, build_judging, build_plant, build_scenario
+from recoilctl.study import load_study
 from recoilctl.validate.evaluate import evaluate
 from recoilctl.validate.scenario import Scenario
 from recoilctl.validate.simulate import simulate
@@ -325,9 +325,9 @@ def test_default_study_recoil_shot_with_brysons_lqr():
     judging = build_judging(study)
     q, r = default_weights(model)
     ctrl = lqr(model, op, Q=q, R=r, rate_hz=study.controller.rate_hz)
-    got = evaluate(model, ctrl, scenario, trim_u=op.u, judging=judging).metrics()
+    got = evaluate(model, ctrl, scenario, trim_u=op.u, judging=judging).metrics().as_dict()
     pid = evaluate(model, build_controller(study, model, op), scenario, trim_u=op.u,
-                   judging=judging).metrics()
+                   judging=judging).metrics().as_dict()
     assert got["status"] == "ok" and got["recovered"] and got["diverged_at_s"] is None
     np.testing.assert_allclose(got["exit_error_deg"], pid["exit_error_deg"], rtol=1e-3)
     assert 0.0 < got["recovery_time_s"] < scenario.t_end - scenario.shots[0]

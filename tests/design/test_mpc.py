@@ -17,7 +17,8 @@ from recoilctl.design.mpc import MPCWeights, mpc, mpc_weights
 from recoilctl.ocp import planar3dof, quad3d
 from recoilctl.ocp.launcher import preset
 from recoilctl.ocp.mount import recoil_input
-from recoilctl.ocp.qp import PreviewQP, condense, solve_cvxpy
+from recoilctl.ocp.qp import PreviewQP, condense
+from recoilctl.ocp.qp_reference import solve_cvxpy
 from recoilctl.ocp.trim import operating_point
 from recoilctl.validate.evaluate import evaluate
 from recoilctl.validate.scenario import Scenario
@@ -99,8 +100,8 @@ def test_binding_attitude_bound_is_met_or_falls_back():
 
 def test_preview_beats_no_preview_on_the_nonlinear_plant():
     sc = scenario()
-    with_preview = evaluate(PLANAR, preview(), sc, trim_u=OP.u).metrics()
-    without = evaluate(PLANAR, preview(preview=False), sc, trim_u=OP.u).metrics()
+    with_preview = evaluate(PLANAR, preview(), sc, trim_u=OP.u).metrics().as_dict()
+    without = evaluate(PLANAR, preview(preview=False), sc, trim_u=OP.u).metrics().as_dict()
     assert with_preview["peak_deviation_deg"] < without["peak_deviation_deg"] / 4
     assert with_preview["exit_error_deg"] <= 0.05
     stats = with_preview["controller"]
@@ -113,10 +114,10 @@ def test_preview_beats_no_preview_on_the_nonlinear_plant():
 def test_late_trigger_with_jitter_planning_stays_better_than_lqr():
     sc = scenario(trigger_jitter=0.005, seed=0)
     assert sc.shot_events()[0].fired - SHOT > 0.004
-    planned = evaluate(PLANAR, preview(jitter=0.005), sc, trim_u=OP.u).metrics()
+    planned = evaluate(PLANAR, preview(jitter=0.005), sc, trim_u=OP.u).metrics().as_dict()
     weights = mpc_weights(PLANAR)
     base = evaluate(PLANAR, lqr(PLANAR, OP, Q=weights.Q, R=weights.R, rate_hz=RATE), sc,
-                    trim_u=OP.u).metrics()
+                    trim_u=OP.u).metrics().as_dict()
     assert planned["peak_deviation_deg"] < base["peak_deviation_deg"] / 2
 
 
@@ -137,7 +138,7 @@ def test_solver_failure_falls_back_to_lqr_and_is_counted():
     # The count reaches the metrics.
     sc = Scenario(t_end=0.06, output_dt=0.002, x0=x, pulse=PISTOL, recoil_input=B,
                   shots=(0.05,))
-    metrics = evaluate(PLANAR, ctrl, sc, trim_u=OP.u).metrics()
+    metrics = evaluate(PLANAR, ctrl, sc, trim_u=OP.u).metrics().as_dict()
     assert metrics["controller"]["fallbacks"] >= 1
 
 

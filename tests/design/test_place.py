@@ -1,9 +1,11 @@
 """Pole placement: achieved poles (continuous and sampled), a scalar closed form, rejections."""
 
 import json
+import warnings
 from dataclasses import dataclass
 
 import casadi as ca
+import control
 import numpy as np
 import pytest
 
@@ -11,7 +13,7 @@ from recoilctl.design.controller import ControllerError
 from recoilctl.design.place import place
 from recoilctl.linearize.discretize import discretize
 from recoilctl.linearize.linear_model import linearize
-from recoilctl.ocp import planar3dof
+from recoilctl.ocp import planar3dof, quad3d
 from recoilctl.ocp.model import PlantModel, assemble, parameter_symbols
 from recoilctl.ocp.params import param
 from recoilctl.ocp.signals import Signal
@@ -73,22 +75,63 @@ def test_discrete_placement_achieves_the_mapped_poles():
     np.testing.assert_allclose(_complex(ctrl.extra["poles"]), _sorted(POLES), rtol=0)
 
 
-@pytest.mark.filterwarnings("ignore:Convergence was not reached")
 def test_sensitivity_measures_are_reported():
-    ctrl = place(PLANAR, PLANAR_OP, poles=POLES, rate_hz=RATE_HZ)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ctrl = place(PLANAR, PLANAR_OP, poles=POLES, rate_hz=RATE_HZ)
+        # Clustering the poles makes the eigenvectors nearly parallel: a worse-conditioned gain.
+        clustered = place(PLANAR, PLANAR_OP, poles=[-3.0, -3.01, -3.02, -3.03, -3.04, -3.05,
+                                                    -40.0, -45.0], rate_hz=RATE_HZ)
     table = ctrl.gain_table()
     assert table.design == "place" and ctrl.kind == "place"
     np.testing.assert_allclose(table.extra["gain_norm"], np.linalg.norm(ctrl.K, 2), rtol=1e-12)
     assert table.extra["eigenvector_condition"] >= 1.0 and table.extra["pole_error"] < 1e-8
+    assert table.extra["robustness_converged"] is True and table.extra["notes"] == []
     assert len(table.gains) == 2 * 8
     json.dumps(table.as_dict(), allow_nan=False)
-    # Clustering the poles makes the eigenvectors nearly parallel: a worse-conditioned gain.
-    clustered = place(PLANAR, PLANAR_OP, poles=[-3.0, -3.01, -3.02, -3.03, -3.04, -3.05,
-                                                -40.0, -45.0], rate_hz=RATE_HZ)
     assert clustered.extra["eigenvector_condition"] > table.extra["eigenvector_condition"]
     # Bauer-Fike: round-off in the loop moves the poles by about eps * kappa(V).
     assert clustered.extra["pole_error"] < 1e3 * np.finfo(float).eps * clustered.extra[
         "eigenvector_condition"]
+
+
+QUAD = quad3d.build(quad3d.Quad3dParams())
+QUAD_OP = operating_point(QUAD)
+# Motors fast, the rest spread over 2-8 rad/s: scipy's conditioning iteration stops at maxiter.
+QUAD_POLES = np.concatenate([[-40.0, -41.0, -42.0, -43.0], np.linspace(-2.0, -8.0, 12)])
+
+
+def test_unconverged_conditioning_iteration_is_a_note_not_a_warning():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ctrl = place(QUAD, QUAD_OP, poles=QUAD_POLES, rate_hz=RATE_HZ)
+    # Independently of the gain table: the sampled loop's eigenvalues are e^(p T).
+    disc = discretize(linearize(QUAD, QUAD_OP), 1.0 / RATE_HZ)
+    np.testing.assert_allclose(_sorted(np.linalg.eigvals(disc.Ad - disc.Bd @ ctrl.K)),
+                               _sorted(np.exp(QUAD_POLES / RATE_HZ)), rtol=1e-8)
+    extra = ctrl.gain_table().extra
+    assert extra["robustness_converged"] is False
+    (note,) = extra["notes"]
+    assert note.startswith("placement achieved (largest relative pole error ")
+    assert f"did not converge, kappa_2(V) = {extra['eigenvector_condition']:.2g}" in note
+    assert {"pole_error", "eigenvector_condition", "gain_norm", "closed_loop_poles",
+            "target_poles", "poles", "discrete", "saturate"} <= set(extra)
+    json.dumps(ctrl.gain_table().as_dict(), allow_nan=False)
+
+
+def test_other_warnings_of_the_library_become_notes(monkeypatch):
+    def noisy_place(a, b, p):
+        warnings.warn("something odd", RuntimeWarning)
+        return np.zeros((b.shape[1], a.shape[0]))
+
+    monkeypatch.setattr(control, "place", noisy_place)
+    model = scalar_plant(-1.0, 1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ctrl = place(model, operating_point(model), poles=[-1.0], rate_hz=RATE_HZ,
+                     discrete=False)
+    assert ctrl.extra["notes"] == ["control.place warned (RuntimeWarning): something odd"]
+    assert ctrl.extra["robustness_converged"] is True
 
 
 @pytest.mark.parametrize("a, b, pole", [(0.5, 2.0, -3.0), (-1.0, 0.5, -0.2), (2.0, -1.0, -4.0)])
@@ -131,3 +174,18 @@ def test_rejects_an_uncontrollable_pair_even_if_stable(a, discrete):
 def test_rejects_a_bad_rate():
     with pytest.raises(ControllerError, match="rate_hz"):
         place(PLANAR, PLANAR_OP, poles=POLES, rate_hz=-1.0)
+
+
+def test_a_placement_that_misses_its_poles_is_refused():
+    """rig2d at the Bryson LQR's poles damped to 0.7 (the main job's target): scipy returns a
+    gain whose closed loop is far from the target (relative error ~80), which must not be
+    passed off as a placement."""
+    from recoilctl.design.kinds.lqr import bryson
+    from recoilctl.design.kinds.place import damped_poles
+    from recoilctl.ocp import rig2d
+
+    model = rig2d.build(rig2d.Rig2dParams())
+    op = operating_point(model)
+    poles = damped_poles(bryson(model, op, rate_hz=250.0), 250.0)
+    with pytest.raises(ControllerError, match="misses the requested poles"):
+        place(model, op, poles=poles, rate_hz=250.0)

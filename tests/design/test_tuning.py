@@ -13,7 +13,6 @@ from recoilctl.design.tuning import (TuningError, confirm, fit_relationship, pic
 from recoilctl.linearize import dominant_pair, fit_log_decrement, impulse, linearize
 from recoilctl.linearize.transfer import transfer_matrix
 from recoilctl.ocp import planar3dof as P
-from recoilctl.ocp.launcher import preset
 from recoilctl.ocp.trim import operating_point
 
 STUDY_GAINS = dict(kp_theta=2.1, kd_theta=0.42, kp_x=0.48, kd_x=0.51, kp_y=19.6, kd_y=10.5)
@@ -183,7 +182,7 @@ def test_default_rule_is_the_motor_bandwidth_and_x_loop_breaks_the_analogy(study
     assert "bandwidth" in choice.rule
 
 
-def test_tune_confirms_on_the_nonlinear_model():
+def test_tune_confirms_on_the_linear_model():
     model, op = _plant(tau_motor=0.005)
     result = tune(model, op, base_gains=dict(HEIGHT_ONLY, kp_x=0.48, kd_x=0.51),
                   kp_values=KP[::2], kd_values=KD[::2], zeta=0.7, wn=10.0, open_loops=("x",))
@@ -191,10 +190,6 @@ def test_tune_confirms_on_the_nonlinear_model():
     data = json.loads(json.dumps(result.as_dict(), allow_nan=False))
     assert set(data) >= {"grid", "tables", "relationship", "choice", "gains", "confirmation"}
     inner = confirm(model, op, result.choice.gains)
-    lin, nl = inner.linear_least_squares, inner.nonlinear_least_squares
     np.testing.assert_allclose(inner.linear_dominant.zeta, 0.7, rtol=0.02)
-    # The sampled (250 Hz, zero-order hold) nonlinear loop: measured within 2.5 %.
-    np.testing.assert_allclose([nl.zeta, nl.wn, nl.gain], [lin.zeta, lin.wn, lin.gain],
-                               rtol=0.05)
-    assert nl.fit_error < 0.05
-    assert inner.shot_impulse == pytest.approx(0.05 * preset("thesis-32acp").pulse().impulse)
+    # The nonlinear check is validation's (tests/validate/test_confirm.py).
+    assert inner.nonlinear_least_squares is None and inner.shot_impulse is None

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import osqp
 import pytest
@@ -12,7 +15,8 @@ from recoilctl.linearize import linearize
 from recoilctl.ocp import planar3dof
 from recoilctl.ocp.mount import recoil_input
 from recoilctl.ocp.preview import forced_response, interval_disturbances, mean_force
-from recoilctl.ocp.qp import PreviewQP, condense, prediction, solve_cvxpy, stack
+from recoilctl.ocp.qp import PreviewQP, condense, prediction, stack
+from recoilctl.ocp.qp_reference import solve_cvxpy
 from recoilctl.ocp.recoil import pulse
 from recoilctl.ocp.schedule import phase_qp, phases, pointing_rows, sampled, shot_profile
 from recoilctl.ocp.trim import operating_point
@@ -68,6 +72,13 @@ def test_both_forms_agree_with_cvxpy(build, seed):
     # The data are chosen so that bounds are active: the comparison covers the constraints.
     assert np.any(np.isclose(u_ref, qp.u_lb, atol=1e-6) | np.isclose(u_ref, qp.u_ub, atol=1e-6))
     np.testing.assert_allclose(u, u_ref, atol=1e-5)
+
+
+def test_the_controllers_do_not_import_cvxpy():
+    # A fresh interpreter: this test process has imported CVXPY for the reference already.
+    check = "import sys, recoilctl.design; assert 'cvxpy' not in sys.modules, 'cvxpy imported'"
+    run = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
 
 
 def test_prediction_maps_match_the_recursion():

@@ -158,7 +158,7 @@ def test_burst_of_n_shots_gives_n_rows():
     np.testing.assert_allclose([m.exit_error_deg for m in rows], expected, rtol=0, atol=2e-4)
     # The middle shot kicks the other way: the barrel goes up.
     assert rows[1].exit_elevation_deg > 0 > rows[0].exit_elevation_deg
-    s = summary(rows)
+    s = summary(rows).as_dict()  # typed Summary; its JSON keys
     assert s["n_shots"] == 3 and s["status"] == "ok"
     np.testing.assert_allclose(s["exit_error_deg_max"], max(expected), rtol=0, atol=2e-4)
     np.testing.assert_allclose(s["exit_error_deg_mean"], np.mean(expected), rtol=0, atol=2e-4)
@@ -174,7 +174,7 @@ def test_diverged_run_is_unstable_with_no_numbers():
         assert all(d[k] is None for k in ("exit_error_deg", "peak_deviation_deg",
                                           "recovery_time_s", "recovery_time_inner_s",
                                           "control_effort_N2s", "saturation_time_s"))
-    s = summary(rows)
+    s = summary(rows).as_dict()  # typed Summary; its JSON keys
     assert s["status"] == "unstable" and s["peak_deviation_deg_max"] is None
 
 
@@ -184,7 +184,7 @@ def test_unsettled_response_reports_no_recovery_time():
     (m,) = shot_metrics(planar(theta, np.zeros_like(T), [(0.5, 0.5)]), trim_u=TRIM)
     assert m.recovery_time_s is None and m.recovered is False
     assert m.recovered_inner is False
-    assert summary([m])["recovery_time_s_max"] is None
+    assert summary([m]).as_dict()["recovery_time_s_max"] is None
 
 
 def test_control_effort_and_saturation_time():

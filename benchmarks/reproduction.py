@@ -16,6 +16,7 @@ import numpy as np
 
 from recoilctl.design.pid import planar_pid
 from recoilctl.design.presets import THESIS_CONFIGURATIONS, preset_gains
+from recoilctl.design.stability import UnstableError, require_stable
 from recoilctl.design.tuning import TuningResult
 from recoilctl.linearize.linear_model import linearize
 from recoilctl.linearize.second_order import second_order
@@ -93,29 +94,29 @@ def _row(model: PlantModel, gains: dict[str, float], *, pulse: Pulse, b: np.ndar
          rate_hz: float, burst: Burst, judging: Judging) -> dict[str, Any]:
     op = operating_point(model)
     ctrl = planar_pid(model, op, gains=gains, rate_hz=rate_hz)
-    poles = linearize(model, op, controller=ctrl).poles()
-    if np.max(poles.real) > 1e-9 * max(1.0, float(np.max(np.abs(poles)))):
+    lin = linearize(model, op, controller=ctrl)
+    try:
+        require_stable(lin)
+    except UnstableError:
         return {"gains": gains, "status": "unstable",
-                "growth_rate": float(np.max(poles.real))}
+                "growth_rate": float(np.max(lin.poles().real))}
     shots = burst.shots()
     scenario = Scenario(t_end=shots[-1] + burst.interval, output_dt=0.002, x0=op.x,
                         pulse=pulse, recoil_input=b, shots=shots,
                         trigger_jitter=burst.trigger_jitter, seed=burst.seed)
     result = evaluate(model, ctrl, scenario, trim_u=op.u, judging=judging)
     stats = result.burst.as_dict()
-    recovery = [m.recovery_time_s for m in result.shots]
     sigma_vehicle = stats["precision_2sigma_deg"] / 2.0
     sigma_launcher = launcher_sigma_deg(judging.dispersion_deg)
-    return {"gains": gains, "status": result.summary["status"],
+    return {"gains": gains, "status": result.summary.status,
             "precision_max_spread_deg": stats["precision_max_spread_deg"],
             "precision_2sigma_deg": stats["precision_2sigma_deg"],
             "precision_with_launcher_2sigma_deg":
                 2.0 * float(np.hypot(sigma_vehicle, sigma_launcher)),
             "accuracy_offset_deg": stats["accuracy_offset_deg"],
-            "recovery_time_s": (None if any(r is None for r in recovery)
-                                else float(np.mean(recovery))),
-            "recovered": sum(r is not None for r in recovery),
-            "peak_deviation_deg": result.summary["peak_deviation_deg_max"],
+            "recovery_time_s": result.summary.mean.recovery_time_s,
+            "recovered": sum(m.recovered for m in result.shots),
+            "peak_deviation_deg": result.summary.worst.peak_deviation_deg,
             "cep_m": stats["cep_m"]}
 
 

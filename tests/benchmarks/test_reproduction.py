@@ -7,11 +7,12 @@ from pathlib import Path
 
 import numpy as np
 
-from recoilctl.cli import REPRODUCE_COMMAND, reproduction_page
+from recoilctl.benchmarks.reproduce import REPRODUCE_COMMAND, reproduction_page
+from recoilctl.benchmarks.reproduction import FIG314_PRINTED, fig314
 from recoilctl.study import load_study
-from recoilctl.validate.reproduction import FIG314_PRINTED, fig314
 
-PAGE = Path(__file__).resolve().parents[2] / "validate" / "REPRODUCTION.md"
+ROOT = Path(__file__).resolve().parents[2]
+PAGE = ROOT / "benchmarks" / "REPRODUCTION.md"
 
 
 def test_fig314_is_reproduced_to_the_printed_digits():
@@ -24,6 +25,6 @@ def test_fig314_is_reproduced_to_the_printed_digits():
 
 
 def test_committed_page_is_what_the_readme_command_generates():
-    readme = (PAGE.parents[1] / "README.md").read_text()
-    assert REPRODUCE_COMMAND in readme
+    assert REPRODUCE_COMMAND.endswith(str(PAGE.relative_to(ROOT)))
+    assert REPRODUCE_COMMAND in (ROOT / "README.md").read_text()
     assert reproduction_page(load_study()) == PAGE.read_text()

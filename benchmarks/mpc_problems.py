@@ -1,0 +1,76 @@
+"""The two problems of the MPC benchmark: the default study's planar plant and the quad3d.
+
+Both have first-order motor lag and are sampled at :data:`RATE_HZ`: ``planar3dof-lag`` (the
+default study's plant and launcher: 8 states, 2 inputs, horizon 60) and ``quad3d-lag`` (the
+default quad3d with the same pistol: 16 states, 4 inputs, horizon 40).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from recoilctl.build import build_plant
+from recoilctl.ocp import quad3d
+from recoilctl.ocp.model import PlantModel
+from recoilctl.ocp.mount import recoil_input
+from recoilctl.ocp.recoil import Pulse
+from recoilctl.ocp.trim import OperatingPoint, operating_point
+from recoilctl.study import load_study
+
+RATE_HZ = 200.0
+"""Sample rate of both problems [Hz] (5 ms)."""
+HORIZON = {"planar3dof-lag": 60, "quad3d-lag": 40}
+"""Horizon [samples] of the full run."""
+QUICK_HORIZON = {"planar3dof-lag": 20, "quad3d-lag": 12}
+"""Horizon [samples] of the quick run (a smoke test of the machinery, not a benchmark)."""
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One benchmark problem: plant, trim, launcher, horizon and rate.
+
+    Parameters
+    ----------
+    name : str
+        ``planar3dof-lag`` or ``quad3d-lag``.
+    model : PlantModel
+        The nonlinear plant.
+    op : OperatingPoint
+        Its trim.
+    pulse : Pulse
+        The recoil pulse of the shot.
+    recoil_input : numpy.ndarray
+        Disturbance per newton of recoil :math:`b` (:func:`recoilctl.ocp.mount.recoil_input`).
+    horizon : int
+        MPC horizon [samples].
+    rate_hz : float
+        Sample rate [Hz].
+    launcher_direction : (float, float, float), optional
+        Body unit vector the barrel points along (three-axis plants).
+    """
+
+    name: str
+    model: PlantModel
+    op: OperatingPoint
+    pulse: Pulse
+    recoil_input: np.ndarray
+    horizon: int
+    rate_hz: float
+    launcher_direction: tuple[float, float, float] | None = None
+
+
+def problems(*, quick: bool = False) -> list[Problem]:
+    """The two problems (module docstring); ``quick`` shortens the horizons."""
+    study = load_study()
+    pulse = study.launcher.pulse
+    horizons = QUICK_HORIZON if quick else HORIZON
+    planar = build_plant(study)
+    quad = quad3d.build()
+    return [Problem("planar3dof-lag", planar, operating_point(planar), pulse,
+                    recoil_input(planar, offset=study.launcher.offset),
+                    horizons["planar3dof-lag"], RATE_HZ),
+            Problem("quad3d-lag", quad, operating_point(quad), pulse, recoil_input(quad),
+                    horizons["quad3d-lag"], RATE_HZ,
+                    launcher_direction=tuple(quad.params.launcher_direction))]

@@ -1,0 +1,47 @@
+"""What changed between two runs: designs added or removed, and every changed figure."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from recoilctl.study import StudyError
+
+
+def load_metrics(run_dir: str | Path) -> dict[str, Any]:
+    """A run folder's ``metrics.json``.
+
+    Raises
+    ------
+    StudyError
+        Naming the file when it cannot be read.
+    """
+    path = Path(run_dir) / "metrics.json"
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise StudyError(f"{path}: cannot read the run's metrics ({err})") from None
+
+
+def compare_runs(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
+    """``{"added", "removed", "changed"}`` between two runs' metrics (``a`` -> ``b``).
+
+    A number that changed reads ``{"a", "b", "change"}``; another value ``{"a", "b"}``.
+    """
+    da, db = a["designs"], b["designs"]
+    changed = {}
+    for name in sorted(set(da) & set(db)):
+        diffs = {}
+        for key in sorted(set(da[name]) | set(db[name])):
+            va, vb = da[name].get(key), db[name].get(key)
+            if isinstance(va, (int, float)) and isinstance(vb, (int, float)) \
+                    and not isinstance(va, bool):
+                if va != vb:
+                    diffs[key] = {"a": va, "b": vb, "change": vb - va}
+            elif va != vb and not isinstance(va, (dict, list)):
+                diffs[key] = {"a": va, "b": vb}
+        if diffs:
+            changed[name] = diffs
+    return {"added": sorted(set(db) - set(da)), "removed": sorted(set(da) - set(db)),
+            "changed": changed}

@@ -1,0 +1,305 @@
+"""The main job: a study in, every design compared on the nonlinear model, one typed result out.
+
+trim -> linear analysis (transfer functions, second-order fits) -> the thesis's analogy
+tuning -> every candidate design (:func:`recoilctl.build.design_candidates`) -> the
+physical-limit OCP -> nonlinear validation of each design (single shot, trigger delays, a
+burst) -> the verdict. :func:`run` returns a :class:`RunResult`, which serialises to the run
+folder's ``results.json`` and ``metrics.json`` (:mod:`recoilctl.records` writes the folder).
+Nothing here reads or writes a file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.metadata
+import sys
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from recoilctl.build import (analogy_tuning, build_controller, build_judging, build_plant,
+                             build_scenario, design_candidates, launcher_direction, rate_of)
+from recoilctl.design.kind import DesignFactory
+from recoilctl.design.tuning import TuningResult
+from recoilctl.interrupts import stop_if, watching
+from recoilctl.linearize.analysis import LinearAnalysis, analyse
+from recoilctl.ocp.limit import physical_limit
+from recoilctl.ocp.model import PlantModel
+from recoilctl.ocp.trim import OperatingPoint, operating_point
+from recoilctl.study import Study, StudyError, study_as_dict
+from recoilctl.validate.run import (JITTERS_MS, DesignResult, RunScenarios, Verdict,
+                                    validate_designs, verdict)
+from recoilctl.validate.scenario import Scenario
+from recoilctl.version import __version__
+
+QUICK = {"after_shot_s": 1.0, "burst_count": 3, "jitters_ms": (0.0, 5.0), "tuning_grid": 12}
+"""The reduced scenario of ``run --quick`` (used by the tests to stay within CI time)."""
+RUN_BURST = {"count": 10, "interval": 1.0}
+"""Burst of a study that gives none: ten shots a second apart from its first shot."""
+OCP_AFTER_SHOT_S = 0.35
+"""How long after the shot the physical-limit OCP's horizon ends [s]."""
+VERSIONED = ("casadi", "control", "osqp", "cvxpy", "numpy", "scipy")
+"""Libraries whose versions a run records."""
+
+Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class LimitResult:
+    """The physical-limit OCP on the single shot: the yardstick of every design.
+
+    Parameters
+    ----------
+    status : str
+        The solver's status, or ``"failed"``.
+    success : bool or None
+        Whether the solver reported success (None when it failed to run).
+    error : str or None
+        Why it failed to run.
+    peak_deviation_deg, exit_error_deg : float or None
+        Smallest achievable peak deviation around the shot and its exit error [deg].
+    peak_position_excursion_m : float or None
+        The optimum's position excursion [m].
+    lead_time_s : float or None
+        How long before the shot the optimum starts to act [s].
+    solve_time_s : float or None
+        Solver wall time [s].
+    t, theta_deg : tuple of float
+        The optimal pitch trajectory [s], [deg].
+    """
+
+    status: str
+    success: bool | None = None
+    error: str | None = None
+    peak_deviation_deg: float | None = None
+    exit_error_deg: float | None = None
+    peak_position_excursion_m: float | None = None
+    lead_time_s: float | None = None
+    solve_time_s: float | None = None
+    t: tuple[float, ...] = ()
+    theta_deg: tuple[float, ...] = ()
+
+    def metrics_entry(self) -> dict[str, Any]:
+        """The ``metrics.json`` entry: every number, no trajectory."""
+        if self.error is not None:
+            return {"status": self.status, "error": self.error}
+        return {"status": self.status, "success": self.success,
+                "peak_deviation_deg": self.peak_deviation_deg,
+                "exit_error_deg": self.exit_error_deg,
+                "peak_position_excursion_m": self.peak_position_excursion_m,
+                "lead_time_s": self.lead_time_s, "solve_time_s": self.solve_time_s}
+
+    def as_dict(self) -> dict[str, Any]:
+        """The ``results.json`` entry: :meth:`metrics_entry` and the trajectory."""
+        out = self.metrics_entry()
+        if self.error is None:
+            out.update(t=list(self.t), theta_deg=list(self.theta_deg))
+        return out
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """Everything the main job found (module docstring).
+
+    Parameters
+    ----------
+    study : Study
+        The study as run.
+    quick : bool
+        Whether the reduced scenarios (:data:`QUICK`) were used.
+    versions : Mapping[str, str]
+        recoilctl's, Python's and the libraries' versions.
+    linear : LinearAnalysis
+        The linear analysis (closed loop with the study's controller when it has a law).
+    tuning : TuningResult or None
+        The analogy tuning (a study with a planar PID).
+    designs : Mapping[str, DesignResult]
+        Every candidate's results, in comparison order.
+    limit : LimitResult
+        The physical-limit OCP.
+    verdict : Verdict
+        The best design for aim.
+    """
+
+    study: Study
+    quick: bool
+    versions: Mapping[str, str]
+    linear: LinearAnalysis
+    tuning: TuningResult | None
+    designs: Mapping[str, DesignResult]
+    limit: LimitResult
+    verdict: Verdict
+
+    @property
+    def failed(self) -> tuple[str, ...]:
+        """Designs some part of whose judging did not run."""
+        return tuple(name for name, d in self.designs.items() if d.failed)
+
+    def results(self) -> dict[str, Any]:
+        """``results.json``: the study summary, versions, linear analysis, tuning, every
+        design's entry, the OCP and the verdict."""
+        resolved = study_as_dict(self.study)
+        summary = {"source": resolved.pop("source"), "plant": self.study.plant.model,
+                   "plant_params": resolved.pop("plant")["params"], **resolved}
+        out: dict[str, Any] = {"study": summary, "versions": dict(self.versions),
+                               "quick": self.quick, "linear": self.linear.as_dict()}
+        if self.tuning is not None:
+            out["tuning"] = self.tuning.as_dict()
+        out["designs"] = {name: d.as_dict() for name, d in self.designs.items()}
+        out["ocp"] = self.limit.as_dict()
+        out["verdict"] = self.verdict.as_dict()
+        return out
+
+    def metrics(self) -> dict[str, Any]:
+        """``metrics.json``: each design's status and single-shot figures, and the OCP's."""
+        return {"designs": {name: d.metrics_entry() for name, d in self.designs.items()},
+                "ocp": self.limit.metrics_entry()}
+
+
+def versions() -> dict[str, str]:
+    """recoilctl's, Python's and :data:`VERSIONED` libraries' versions."""
+    out = {"recoilctl": __version__, "python": sys.version.split()[0]}
+    for name in VERSIONED:
+        out[name] = importlib.metadata.version(name)
+    return out
+
+
+def run_scenarios(study: Study, model: PlantModel, op: OperatingPoint, *, quick: bool = False
+                  ) -> RunScenarios:
+    """The single shot, the burst and the trigger delays every design is judged on.
+
+    The single shot is the study's first; the burst is the study's own, else
+    :data:`RUN_BURST` from the first shot (with ``quick``, :data:`QUICK`'s shorter ones).
+
+    Raises
+    ------
+    StudyError
+        For a scenario without shots.
+    """
+    spec = study.scenario
+    if not spec.shots:
+        raise StudyError("scenario.shots: run compares designs through a shot; give at least "
+                         "one (and a [launcher])")
+    first = spec.shots[0]
+    base = build_scenario(study, model, op)
+    t_single = first + QUICK["after_shot_s"] if quick else spec.t_end
+    single = dataclasses.replace(base, shots=(first,), trigger_jitter=0.0,
+                                 t_end=max(t_single, first + 0.01))
+    if spec.burst is not None and not quick:
+        shots, interval = spec.shots, spec.burst["interval"]
+    else:
+        count = QUICK["burst_count"] if quick else RUN_BURST["count"]
+        interval = spec.burst["interval"] if spec.burst else RUN_BURST["interval"]
+        shots = tuple(first + k * interval for k in range(count))
+    burst = dataclasses.replace(base, shots=shots, t_end=shots[-1] + interval)
+    return RunScenarios(single=single, burst=burst,
+                        jitters_ms=QUICK["jitters_ms"] if quick else JITTERS_MS)
+
+
+def physical_limit_of(study: Study, model: PlantModel, op: OperatingPoint,
+                      scenario: Scenario) -> LimitResult:
+    """The OCP yardstick on ``scenario``'s shot; a failure to solve is a result, not an error."""
+    shot = scenario.shots[0]
+    try:
+        sol = physical_limit(model, op, pulse=scenario.pulse,
+                             recoil_input=scenario.recoil_input, shots=(shot,),
+                             t_end=shot + OCP_AFTER_SHOT_S, rate_hz=rate_of(study))
+    except Exception as err:  # noqa: BLE001 -- the yardstick failing must not lose the run
+        return LimitResult(status="failed", error=f"{type(err).__name__}: {err}")
+    theta = np.degrees(sol.x[:, model.state_index(model.aim[0])])
+    return LimitResult(status=sol.status, success=sol.success,
+                       peak_deviation_deg=sol.peak_deviation_deg,
+                       exit_error_deg=sol.exit_error_deg,
+                       peak_position_excursion_m=sol.peak_position_excursion_m,
+                       lead_time_s=sol.lead_time_s(), solve_time_s=sol.solve_time_s,
+                       t=tuple(sol.t.tolist()), theta_deg=tuple(theta.tolist()))
+
+
+def select(candidates: Mapping[str, DesignFactory], names: tuple[str, ...] | None
+           ) -> dict[str, DesignFactory]:
+    """The candidates called ``names`` (all of them when None), in comparison order.
+
+    Raises
+    ------
+    StudyError
+        For a name that is not a candidate.
+    """
+    if names is None:
+        return dict(candidates)
+    unknown = [n for n in names if n not in candidates]
+    if unknown:
+        raise StudyError(f"--designs: no candidate design {unknown[0]!r} for this study "
+                         f"(expected some of {', '.join(candidates)})")
+    return {n: f for n, f in candidates.items() if n in names}
+
+
+def _with_gaps(designs: Mapping[str, DesignResult], limit: LimitResult
+               ) -> dict[str, DesignResult]:
+    """Each design's peak deviation over the OCP's (None where either is missing)."""
+    best = limit.peak_deviation_deg
+    out = {}
+    for name, d in designs.items():
+        peak = d.single.worst.peak_deviation_deg if d.single is not None else None
+        out[name] = dataclasses.replace(d, ocp_gap=peak / best if peak is not None and best
+                                        else None)
+    return out
+
+
+def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = None,
+        progress: Progress | None = None) -> RunResult:
+    """The main job on ``study`` (module docstring).
+
+    Parameters
+    ----------
+    study : Study
+        The study.
+    quick : bool
+        The reduced scenarios of :data:`QUICK`.
+    designs : tuple of str, optional
+        Only these candidates (default: every one, :func:`recoilctl.build.design_candidates`).
+    progress : callable, optional
+        Called with the name of each stage (and each design) as it starts.
+
+    Raises
+    ------
+    StudyError
+        For a study the job cannot run (no shot), or an unknown name in ``designs``.
+    KeyboardInterrupt
+        When interrupted, whatever a solver made of it.
+    """
+    with watching() as interrupted:
+        def stage(name: str) -> None:
+            stop_if(interrupted)  # a solver of the last stage may have swallowed one
+            if progress:
+                progress(name)
+
+        try:
+            model = build_plant(study)
+            op = operating_point(model)
+            scenarios = run_scenarios(study, model, op, quick=quick)
+            stage("linearise")
+            controller = build_controller(study, model, op)
+            linear = analyse(model, op, controller=controller if controller is not None
+                             and controller.law is not None else None)
+            stage("analogy tuning")
+            tuning = None
+            if study.controller is not None and study.controller.kind == "pid":
+                tuned_study = study if not quick else dataclasses.replace(
+                    study, tuning=dataclasses.replace(study.tuning, grid=QUICK["tuning_grid"]))
+                tuning = analogy_tuning(tuned_study, model, op)
+            candidates = select(design_candidates(
+                study, model, op, tuned=dict(tuning.gains) if tuning else None), designs)
+            results = validate_designs(
+                model, op, candidates, scenarios, build_judging(study),
+                launcher_direction=launcher_direction(study),
+                progress=(lambda name: stage(f"design {name}")) if progress else None)
+            stage("physical limit")
+            limit = physical_limit_of(study, model, op, scenarios.single)
+        except Exception:
+            stop_if(interrupted)
+            raise
+        stop_if(interrupted)
+    results = _with_gaps(results, limit)
+    return RunResult(study=study, quick=quick, versions=versions(), linear=linear,
+                     tuning=tuning, designs=results, limit=limit, verdict=verdict(results))

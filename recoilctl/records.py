@@ -1,0 +1,91 @@
+"""The run folder: what the main job leaves behind, written so that it is whole or absent.
+
+Layout (a public contract): ``results.json``, ``metrics.json``, ``study.json`` (the resolved
+study), ``versions.json``, ``gains/<design>.{json,csv,toml,h}``, ``trajectories/<design>.csv``
+and the report (``report.html``, ``report.md``, ``figures/``, ``tables/``).
+
+Everything is written into a fresh folder beside the target and moved into place at the end,
+so an interrupted or failed write leaves the previous run folder (or none), never one that
+looks complete. A folder that holds something other than a run is never replaced.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from recoilctl.build import export_params
+from recoilctl.design.export import c_identifier, export_all
+from recoilctl.io import write_atomic
+from recoilctl.pipeline import RunResult
+from recoilctl.report import write_report
+from recoilctl.study import StudyError, study_as_dict
+
+RUN_MARKER = "results.json"
+"""The file that makes a folder a run folder."""
+
+
+def check_target(out: Path) -> None:
+    """Refuse a target that exists and is not a run folder (before any work is done).
+
+    Raises
+    ------
+    StudyError
+        Naming ``--out`` and the folder.
+    """
+    if out.exists() and (not out.is_dir() or (any(out.iterdir())
+                                                and not (out / RUN_MARKER).is_file())):
+        raise StudyError(f"--out {out}: exists and is not a recoilctl run folder (it would be "
+                         "replaced); choose a new or empty folder")
+
+
+def _dump(data: Any, *, indent: int | None = 1) -> str:
+    return json.dumps(data, indent=indent, allow_nan=False)
+
+
+def _write_into(folder: Path, result: RunResult) -> None:
+    results = result.results()
+    params = export_params(result.study)
+    for name, design in result.designs.items():
+        if design.gain_table is not None:
+            export_all(design.gain_table, folder / "gains", name=name, study_params=params,
+                       prefix=f"{c_identifier(name)}_")
+        if design.trajectory is not None:
+            write_atomic(folder / "trajectories" / f"{name}.csv", design.trajectory.to_csv())
+    write_atomic(folder / "study.json", _dump(study_as_dict(result.study)))
+    write_atomic(folder / "versions.json", _dump(results["versions"]))
+    write_atomic(folder / "metrics.json", _dump(result.metrics()))
+    write_atomic(folder / RUN_MARKER, _dump(results, indent=None))
+    write_report(results, folder)
+
+
+def write_run(result: RunResult, out: str | os.PathLike[str]) -> Path:
+    """Write the run folder ``out`` (module docstring) and return it.
+
+    Raises
+    ------
+    StudyError
+        If ``out`` exists and is not a run folder.
+    """
+    out = Path(out)
+    check_target(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.partial-"))
+    try:
+        _write_into(staging, result)
+        staging.chmod(0o755)
+        if out.exists():
+            old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.old-"))
+            os.replace(out, old / out.name)
+            os.replace(staging, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(staging, out)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return out

@@ -1,0 +1,86 @@
+"""The analogy-tuned gains checked on the nonlinear model (thesis §3.2, step 6's confirmation).
+
+:func:`recoilctl.design.tuning.tune` checks the chosen gains on the linearised channel; here
+one shot of the study's own launcher is simulated on the nonlinear sampled loop and
+Eq. (3.10) is fitted to the response, so the damping the analogy promised is measured where
+it matters.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from recoilctl.design.pid import planar_pid
+from recoilctl.design.tuning import Confirmation, TuningResult
+from recoilctl.linearize.second_order import SecondOrderFit, fit_least_squares, fit_log_decrement
+from recoilctl.ocp.model import PlantModel
+from recoilctl.ocp.recoil import Pulse
+from recoilctl.ocp.signals import index_of
+from recoilctl.ocp.trim import OperatingPoint
+from recoilctl.validate.scenario import Scenario
+from recoilctl.validate.simulate import simulate
+
+OUTPUT_POINTS = 4000
+"""Output samples over the record."""
+
+
+def confirm_nonlinear(model: PlantModel, op: OperatingPoint, linear: Confirmation, *,
+                      pulse: Pulse, recoil_input: np.ndarray) -> Confirmation:
+    """``linear`` with the fits of the nonlinear sampled loop after one shot added.
+
+    One shot at ``t = 0`` through :func:`recoilctl.validate.simulate.simulate` (the planar
+    PID of ``linear.gains`` at ``linear.rate_hz``, actuator limits), the shot reduced to the
+    channel the sweep analysed (only the channel input's entry of ``recoil_input``: for
+    ``planar3dof`` the pure torque :math:`Q R(t)`); then Eq. (3.10) fitted by least squares
+    and by logarithmic decrement to the output's deviation from trim after the pulse, per
+    unit of the channel impulse and timed from the pulse's midpoint (an impulse to within a
+    fraction of a millisecond), over ``linear.record_s``.
+
+    Parameters
+    ----------
+    model, op : PlantModel, OperatingPoint
+        Plant and trim.
+    linear : Confirmation
+        The linear check (:func:`recoilctl.design.tuning.confirm`).
+    pulse : Pulse
+        The launcher's recoil pulse [N over s].
+    recoil_input : numpy.ndarray
+        Disturbance per newton of recoil (:func:`recoilctl.ocp.mount.recoil_input`).
+    """
+    channel = linear.channel
+    j = index_of(model.disturbances, channel[0])
+    recoil = np.zeros(model.nd)
+    recoil[j] = np.asarray(recoil_input, dtype=float)[j]
+    shot = float(recoil[j]) * pulse.impulse
+    notes = list(linear.notes)
+    fits: list[SecondOrderFit | None] = [None, None]
+    if shot == 0.0:
+        notes.append(f"nonlinear: the shot gives no {channel[0]} impulse")
+    else:
+        controller = planar_pid(model, op, gains=linear.gains, rate_hz=linear.rate_hz)
+        record = linear.record_s
+        scenario = Scenario(t_end=pulse.duration + record, output_dt=record / OUTPUT_POINTS,
+                            x0=op.x, pulse=pulse, recoil_input=recoil, shots=(0.0,))
+        traj = simulate(model, controller, scenario)
+        after = traj.t >= pulse.duration
+        y = (traj.state(channel[1])[after] - op.x[model.state_index(channel[1])]) / shot
+        if traj.info["diverged"] is not None:
+            notes.append(f"nonlinear: diverged at t = {traj.info['diverged']:.4g} s")
+        else:
+            t = traj.t[after] - 0.5 * pulse.duration
+            fits = [fit_least_squares(t, y), fit_log_decrement(t, y)]
+            if fits[1] is None:
+                notes.append("nonlinear: no decaying oscillation for the logarithmic "
+                             "decrement")
+    return dataclasses.replace(linear, nonlinear_least_squares=fits[0],
+                               nonlinear_log_decrement=fits[1], shot_impulse=shot,
+                               notes=tuple(notes))
+
+
+def confirm_tuning(model: PlantModel, op: OperatingPoint, result: TuningResult, *,
+                   pulse: Pulse, recoil_input: np.ndarray) -> TuningResult:
+    """The tuning ``result`` with its confirmation checked on the nonlinear model."""
+    return dataclasses.replace(result, confirmation=confirm_nonlinear(
+        model, op, result.confirmation, pulse=pulse, recoil_input=recoil_input))
