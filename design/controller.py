@@ -17,8 +17,51 @@ from recoilctl.design.gains import GainTable
 from recoilctl.ocp.signals import Signal
 
 
+ALLCLOSE_RTOL, ALLCLOSE_ATOL = 1e-5, 1e-8
+"""When a command counts as clipped for anti-windup: ``numpy.allclose``'s default band."""
+
+
 class ControllerError(ValueError):
     """A controller cannot be built for this plant with these settings."""
+
+
+def sampled_law(law: ca.Function, attitude: ca.Function, *, rate_hz: float, u_min: np.ndarray,
+                u_max: np.ndarray, saturate: bool, anti_windup: bool = False) -> ca.Function:
+    r"""One sample of a closed-form design, ``(x, z) -> (u, z_next, attitude)``.
+
+    .. math::
+        (u_{raw}, \dot z) = k(x, z),\quad
+        u = \operatorname{clip}(u_{raw}, u_\min, u_\max)\ \text{(if saturating)},\quad
+        z^+ = \begin{cases} z & \text{anti-windup and } u \ne u_{raw} \\
+                             z + \dot z / f_s & \text{otherwise} \end{cases}
+
+    (:math:`u \ne u_{raw}` beyond ``numpy.allclose``'s band), and the attitude the design asks
+    of its inner loop. Every closed-form design steps through this one function, in Python
+    (:meth:`Controller.step`) and in the batch simulator alike.
+
+    Parameters
+    ----------
+    law : casadi.Function
+        ``(x, z) -> (u, z_dot)``.
+    attitude : casadi.Function
+        ``(x, z) -> attitude command`` [rad].
+    rate_hz : float
+        Sample rate [Hz].
+    u_min, u_max : numpy.ndarray
+        Command bounds [control units].
+    saturate, anti_windup : bool
+        Clip the command; hold the integrators while it is clipped.
+    """
+    x = ca.SX.sym("x", law.size1_in(0))
+    z = ca.SX.sym("z", law.size1_in(1))
+    u_raw, z_dot = law(x, z)
+    u = ca.fmin(ca.fmax(u_raw, ca.DM(u_min)), ca.DM(u_max)) if saturate else u_raw
+    z_next = z + z_dot / rate_hz
+    if anti_windup and saturate:
+        off = ca.fabs(u - u_raw) > ALLCLOSE_ATOL + ALLCLOSE_RTOL * ca.fabs(u_raw)
+        z_next = ca.if_else(ca.sum1(off) > 0, z, z_next)
+    return ca.Function("sampled", [x, z], [u, z_next, attitude(x, z)], ["x", "z"],
+                       ["u", "z_next", "attitude"])
 
 
 class Controller(ABC):
@@ -121,6 +164,13 @@ class Controller(ABC):
     def reset(self) -> None:
         """Return the internal state to :meth:`initial_internal`."""
         self._z = self.initial_internal()
+
+    def sampled(self) -> ca.Function | None:
+        """One sample as a CasADi function ``(x, z) -> (u, z_next, attitude)``
+        (:func:`sampled_law`) for designs whose step is closed-form, which lets the batch
+        simulator step many of them at once; None for a design that solves online (MPC).
+        """
+        return None
 
     def stats(self) -> dict[str, float | int]:
         """Run statistics since the last reset (an MPC's solve times and fallbacks); none here."""

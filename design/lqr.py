@@ -27,7 +27,7 @@ import casadi as ca
 import control
 import numpy as np
 
-from recoilctl.design.controller import Controller, ControllerError
+from recoilctl.design.controller import Controller, ControllerError, sampled_law
 from recoilctl.design.gains import Gain, GainTable
 from recoilctl.linearize.discretize import discretize
 from recoilctl.linearize.linear_model import LinearModel, linearize
@@ -89,8 +89,11 @@ class StateFeedback(Controller):
         self.operating_point = operating_point
         self.saturate = saturate
         self.extra = MappingProxyType(dict(extra))
-        self._u_min = u_min
-        self._u_max = u_max
+        xs, zs = ca.SX.sym("x", len(states)), ca.SX.sym("z", len(internal_states))
+        attitude = ca.Function("trim_attitude", [xs, zs],
+                               [ca.DM(self.attitude_command(np.zeros(len(states)), np.zeros(0)))])
+        self._sampled = sampled_law(law, attitude, rate_hz=rate_hz, u_min=u_min, u_max=u_max,
+                                    saturate=saturate)
 
     @property
     def K(self) -> np.ndarray:
@@ -103,10 +106,14 @@ class StateFeedback(Controller):
         return MappingProxyType(self.gain_table().values())
 
     def step(self, t: float, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Command and next integrator state for the sample at ``t`` [s]."""
-        u_raw, z_dot = (np.asarray(v, dtype=float).ravel() for v in self.law(x, z))
-        u = np.clip(u_raw, self._u_min, self._u_max) if self.saturate else u_raw
-        return u, z + z_dot / self.rate_hz
+        """Command and next integrator state for the sample at ``t`` [s] (:meth:`sampled`)."""
+        u, z_next, _ = self._sampled(x, z)
+        return np.asarray(u, dtype=float).ravel(), np.asarray(z_next, dtype=float).ravel()
+
+    def sampled(self) -> ca.Function:
+        """One sample: the law, saturation and the trim attitude
+        (:func:`~recoilctl.design.controller.sampled_law`)."""
+        return self._sampled
 
     def attitude_command(self, x: np.ndarray, z: np.ndarray) -> np.ndarray:
         """The trim attitude [rad]: state feedback aims where it was linearised."""

@@ -34,7 +34,7 @@ from typing import Mapping
 import casadi as ca
 import numpy as np
 
-from recoilctl.design.controller import Controller, ControllerError
+from recoilctl.design.controller import Controller, ControllerError, sampled_law
 from recoilctl.design.gains import Gain, GainTable
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.quad3d import Quad3dParams, euler_rate_matrix
@@ -70,13 +70,20 @@ class QuadPD(Controller):
         self.setpoint = MappingProxyType(dict(setpoint))
         self.operating_point = operating_point
         self.saturate = saturate
-        self._u_min = u_min
-        self._u_max = u_max
+        x, z = ca.SX.sym("x", law.size1_in(0)), ca.SX.sym("z", 0)
+        attitude = ca.Function("quad_pd_attitude", [x, z],
+                               [ca.DM([self.setpoint[a] for a in ATTITUDE])])
+        self._sampled = sampled_law(law, attitude, rate_hz=rate_hz, u_min=u_min, u_max=u_max,
+                                    saturate=saturate)
 
     def step(self, t: float, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Squared rotor speeds [rad^2/s^2] for the sample at ``t`` [s]; ``z`` is empty."""
-        u = np.asarray(self.law(x, z)[0], dtype=float).ravel()
-        return (np.clip(u, self._u_min, self._u_max) if self.saturate else u), z
+        return np.asarray(self._sampled(x, z)[0], dtype=float).ravel(), z
+
+    def sampled(self) -> ca.Function:
+        """One sample: the law, saturation, and the attitude setpoint
+        (:func:`~recoilctl.design.controller.sampled_law`)."""
+        return self._sampled
 
     @property
     def attitude_states(self) -> tuple[str, ...]:

@@ -22,7 +22,7 @@ from typing import Mapping
 import casadi as ca
 import numpy as np
 
-from recoilctl.design.controller import Controller, ControllerError
+from recoilctl.design.controller import Controller, ControllerError, sampled_law
 from recoilctl.design.gains import Gain, GainTable
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.signals import Signal
@@ -75,16 +75,20 @@ class PlanarPID(Controller):
         self.setpoint = MappingProxyType(dict(setpoint))
         self.operating_point = operating_point
         self.settings = settings
-        self._u_min = u_min
-        self._u_max = u_max
         self._attitude = attitude
+        self._sampled = sampled_law(law, attitude, rate_hz=rate_hz, u_min=u_min, u_max=u_max,
+                                    saturate=settings.saturate,
+                                    anti_windup=settings.anti_windup)
 
     def step(self, t: float, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Command and next integrator state for the sample at ``t`` [s]."""
-        u_raw, z_dot = (np.asarray(v, dtype=float).ravel() for v in self.law(x, z))
-        u = np.clip(u_raw, self._u_min, self._u_max) if self.settings.saturate else u_raw
-        clipped = self.settings.anti_windup and not np.allclose(u, u_raw)
-        return u, z if clipped else z + z_dot / self.rate_hz
+        """Command and next integrator state for the sample at ``t`` [s] (:meth:`sampled`)."""
+        u, z_next, _ = self._sampled(x, z)
+        return np.asarray(u, dtype=float).ravel(), np.asarray(z_next, dtype=float).ravel()
+
+    def sampled(self) -> ca.Function:
+        """One sample: the law, saturation, anti-windup and the pitch command
+        (:func:`~recoilctl.design.controller.sampled_law`)."""
+        return self._sampled
 
     @property
     def attitude_states(self) -> tuple[str, ...]:

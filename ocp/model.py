@@ -45,7 +45,8 @@ class PlantModel:
     aim : tuple of str
         The states that point the launcher's barrel: one angle in the pitch plane (planar
         plants: the barrel fires along the body the angle belongs to) or the three Z-Y-X Euler
-        angles ``phi, theta, psi`` (``quad3d``). Every aim and exit metric is of these.
+        angles ``phi, theta, psi`` (``quad3d``). Every aim and exit metric is of these; empty
+        for a model that carries no launcher.
     """
 
     name: str
@@ -65,7 +66,7 @@ class PlantModel:
     trim_free: tuple[str, ...] = ()
     thrust_to_weight: float | None = None
     source: str = field(default="")
-    aim: tuple[str, ...] = ("theta",)
+    aim: tuple[str, ...] = ()
 
     @property
     def nx(self) -> int:
@@ -102,11 +103,14 @@ def assemble(name: str, params: Any, *, states: tuple[Signal, ...], controls: tu
              u_min: np.ndarray, u_max: np.ndarray, u_nominal: np.ndarray,
              actuator_states: tuple[str, ...] = (), trim_free: tuple[str, ...] = (),
              thrust_to_weight: float | None = None, source: str = "",
-             aim: tuple[str, ...] = ("theta",)) -> PlantModel:
+             aim: tuple[str, ...] | None = None) -> PlantModel:
     """Wrap symbolic expressions into a :class:`PlantModel` (the one constructor every plant uses).
 
-    ``trim_free`` lists states trim solves for in addition to ``actuator_states``.
+    ``trim_free`` lists states trim solves for in addition to ``actuator_states``; ``aim``
+    defaults to ``("theta",)`` where the model has a pitch state.
     """
+    if aim is None:
+        aim = tuple(n for n in ("theta",) if n in names(states))
     parameters, values = flatten(params)
     f = ca.Function(f"{name}_f", [x, u, d, p], [xdot], ["x", "u", "d", "p"], ["xdot"])
     h = ca.Function(f"{name}_h", [x, u, d, p], [y], ["x", "u", "d", "p"], ["y"])
