@@ -97,7 +97,8 @@ class DesignSpec:
     setpoint : Mapping[str, float]
         References by state name (the trim when empty) [state units].
     shots : tuple of float
-        Commanded shot times [s] (what a feed-forward design may plan with).
+        When the shots are due to fire [s]: the commanded times plus the trigger's known
+        latency (what a feed-forward design plans with).
     jitter : float
         Upper bound of the trigger delay [s].
     pulse : Pulse or None
@@ -186,6 +187,10 @@ class DesignKind:
     candidates : callable or None
         ``candidates(base: CandidateBase) -> {name: DesignFactory}``: the designs of this
         kind that the main job compares (none when None).
+    codegen : callable or None
+        ``codegen(controller, model, *, name, prefix, precision, study_params) ->
+        GeneratedCode``: the design as a C99 module (:mod:`recoilctl.design.codegen`); None
+        when the kind has no code generator.
     """
 
     name: str
@@ -197,6 +202,7 @@ class DesignKind:
     presets: tuple[str, ...] = ()
     plants: tuple[str, ...] | None = None
     candidates: Callable[[CandidateBase], Mapping[str, DesignFactory]] | None = None
+    codegen: Callable[..., Any] | None = None
 
     def option(self, name: str) -> Option:
         """The option called ``name``."""

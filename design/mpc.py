@@ -302,5 +302,6 @@ def mpc(model: PlantModel, op: OperatingPoint, *, rate_hz: float, horizon: int,
         phases=[PhaseSolver(build(qp), w, f, scale=scale, settings=settings, dense=dense)
                 for qp, w, f in problems], problems=problems,
         phase_of=phase_of, first_sample=first, scale_u=su, fallback=gain, bounds=(lo, hi),
+        phase_keys=tuple(keys), shot_delays=tuple(p.delay for p in profiles),
         shift=_shifts(formulation, horizon, model.nx, model.nu, len(g)),
         active_set_iterations=int(active_set_iterations), table=table)

@@ -2,8 +2,10 @@
 
 A step (:meth:`MPCController.step`) looks up the phase of its sample, evaluates the phase's
 unconstrained minimiser (an affine law of the measured state and the previous command) and,
-when a bound is active, solves the phase's box QP by the dense active-set method of
-:mod:`recoilctl.design.box_qp`, warm-started from the previous sample's active set. Problems
+when a bound is active, solves the phase's box QP by DAQP's dual active-set method (one
+``daqp.Model`` per phase, set up on first use), warm-started from the previous sample's
+active set; ``recoilctl bench codegen`` measured it faster than the project's own dense
+active-set method (:mod:`recoilctl.design.box_qp`, which the generated C carries). Problems
 with attitude bounds, the sparse formulation and active-set failures go to the phase's OSQP
 instance, warm-started from the shifted previous solution; when OSQP fails, times out or
 reports anything but *solved*, the step applies the LQR fallback and counts it.
@@ -12,21 +14,26 @@ reports anything but *solved*, the step applies the LQR fallback and counts it.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import Any, Mapping
 
+import daqp
 import numpy as np
 import osqp
 
-from recoilctl.design.box_qp import solve_box_qp
 from recoilctl.design.controller import Controller
 from recoilctl.design.gains import Gain, GainTable
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.qp import PreviewQP, QPForm
+from recoilctl.ocp.schedule import Phase
 from recoilctl.ocp.signals import Signal, names
 from recoilctl.ocp.trim import OperatingPoint
 
 _OSQP_SOLVED = 1
 _FEASIBILITY_TOL = 1e-9
+DAQP_SETTINGS = {"primal_tol": 1e-10}
+"""DAQP's settings over its defaults: its primal tolerance tighter than the box slack."""
+_DAQP_UPPER, _DAQP_LOWER = 1, 3  # sense: ACTIVE, ACTIVE | LOWER
 
 
 class PhaseSolver:
@@ -53,6 +60,71 @@ class PhaseSolver:
             self.law = (-self.hess_inv @ self.q_s, -self.hess_inv @ self.q_c)
             # Condensed rows are the box on U, then the state constraints.
             self.rows = form.A[self.n_inputs:].toarray()
+        self._daqp: Any = None
+
+    def solve_box(self, q: np.ndarray, upper: np.ndarray, lower: np.ndarray, *,
+                  max_iter: int) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The box QP :math:`\\min \\tfrac12 U^T H U + q^T U`, :math:`l \\le U \\le u` by
+        DAQP, warm-started from the bounds guessed active (``upper``, ``lower``); the
+        minimiser and its active bounds, or None when DAQP fails or takes more than
+        ``max_iter`` iterations."""
+        n = self.n_inputs
+        if self._daqp is None:
+            self._daqp = daqp.Model()
+            self._daqp.setup(self.hess, q, np.zeros((0, n)), self.u_c[:n], self.l_c[:n],
+                             np.zeros(n, dtype=np.int32))
+            self._daqp.settings = dict(self._daqp.settings, **DAQP_SETTINGS)
+        settings = self._daqp.settings
+        if settings["iter_limit"] != max_iter:
+            self._daqp.settings = dict(settings, iter_limit=max_iter)
+        sense = np.where(upper, _DAQP_UPPER, np.where(lower, _DAQP_LOWER, 0)).astype(np.int32)
+        self._daqp.update(f=q, sense=sense)
+        u, _, flag, info = self._daqp.solve()
+        if flag <= 0 or not np.all(np.isfinite(u)):
+            return None
+        lam = np.asarray(info["lam"])
+        return np.asarray(u, dtype=float), lam > 0, lam < 0
+
+
+@dataclass(frozen=True)
+class MPCSolverData:
+    """Everything :meth:`MPCController.step` reads, as plain values (copies).
+
+    Parameters
+    ----------
+    phases : tuple of PhaseSolver
+        The precomputed QP of each phase.
+    phase_keys : tuple of Phase
+        Each phase's shots in view, ``((p, profile), ...)`` (:mod:`recoilctl.ocp.schedule`).
+    shot_delays : tuple of float
+        Each profile's commanded trigger time into its sample interval [s].
+    first_sample, phase_of : int, numpy.ndarray
+        The phase of samples ``first_sample + i`` is ``phase_of[i]`` (0 elsewhere).
+    x_trim, u_trim, scale_u : numpy.ndarray
+        Trim state and command, and the QP's input scale :math:`s_u`.
+    fallback : numpy.ndarray
+        The LQR fallback gain.
+    u_lb, u_ub : numpy.ndarray
+        The command bounds [control units].
+    shift : numpy.ndarray
+        Index array moving an active set one sample on (the warm start).
+    active_set_iterations : int
+        Cap of the dense active-set method.
+    """
+
+    phases: tuple[PhaseSolver, ...]
+    phase_keys: tuple[Phase, ...]
+    shot_delays: tuple[float, ...]
+    first_sample: int
+    phase_of: np.ndarray
+    x_trim: np.ndarray
+    u_trim: np.ndarray
+    scale_u: np.ndarray
+    fallback: np.ndarray
+    u_lb: np.ndarray
+    u_ub: np.ndarray
+    shift: np.ndarray
+    active_set_iterations: int
 
 
 class MPCController(Controller):
@@ -66,8 +138,11 @@ class MPCController(Controller):
                  problems: list[tuple[PreviewQP, np.ndarray, np.ndarray]], phase_of: np.ndarray,
                  first_sample: int, scale_u: np.ndarray, fallback: np.ndarray,
                  bounds: tuple[np.ndarray, np.ndarray], shift: tuple[np.ndarray, np.ndarray],
-                 active_set_iterations: int, table: dict[str, Any]):
+                 active_set_iterations: int, table: dict[str, Any],
+                 phase_keys: tuple[Phase, ...] = (), shot_delays: tuple[float, ...] = ()):
         self._u_trim = np.asarray(op.u, dtype=float)
+        self._phase_keys = phase_keys
+        self._shot_delays = shot_delays
         internal = tuple(Signal(f"{c.name}_prev", c.unit, f"previous command {c.name}")
                          for c in model.controls)
         super().__init__(kind="mpc", rate_hz=rate_hz, states=model.states,
@@ -108,6 +183,16 @@ class MPCController(Controller):
         """Index of the precomputed QP used at time ``t`` [s] (0: no shot in view)."""
         k = int(round(t * self.rate_hz)) - self._first_sample
         return int(self._phase_of[k]) if 0 <= k < len(self._phase_of) else 0
+
+    def solver_data(self) -> MPCSolverData:
+        """What a step reads, for code generators (:mod:`recoilctl.design.codegen.mpc`)."""
+        return MPCSolverData(
+            phases=tuple(self._phases), phase_keys=self._phase_keys,
+            shot_delays=self._shot_delays, first_sample=self._first_sample,
+            phase_of=self._phase_of.copy(), x_trim=self._x_trim.copy(),
+            u_trim=self._u_trim.copy(), scale_u=self._scale_u.copy(),
+            fallback=self._fallback.copy(), u_lb=self._u_lb.copy(), u_ub=self._u_ub.copy(),
+            shift=self._shift_z.copy(), active_set_iterations=self._active_set_iterations)
 
     def horizon_problem(self, t: float) -> tuple[PreviewQP, np.ndarray, np.ndarray]:
         """The problem solved at ``t`` [s]: ``(qp, w, f)`` of :mod:`recoilctl.ocp.qp`.
@@ -153,13 +238,15 @@ class MPCController(Controller):
         else:
             upper, lower = (a[self._shift_z] for a in self._active)
         self._counts["active_set_solves"] += 1
-        res = solve_box_qp(ph.hess, ph.hess_inv, ph.q_s @ s + ph.q_c, lb, ub, upper=upper,
-                           lower=lower, max_iter=self._active_set_iterations)
-        self._active = (res.upper, res.lower) if res.u is not None else None
-        if res.u is None:
+        # DAQP changes one bound per iteration where box_qp changed a block: the budget is
+        # box_qp's, its primal-dual cap plus its primal method's 4 n.
+        res = ph.solve_box(ph.q_s @ s + ph.q_c, upper, lower,
+                           max_iter=self._active_set_iterations + 4 * n)
+        self._active = res[1:] if res is not None else None
+        if res is None:
             return None
-        self._warm = (res.u, None)
-        return res.u[:self._nu]
+        self._warm = (res[0], None)
+        return res[0][:self._nu]
 
     def _osqp(self, ph: PhaseSolver, s: np.ndarray, dx: np.ndarray) -> np.ndarray | None:
         """The phase's QP by OSQP from the shifted previous solution; None if it fails."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from recoilctl.design.kind import DesignKind
 from recoilctl.design.kinds import lqr, mpc, pd, pid, place
+from recoilctl.design.kinds import cascade, cascade_ff
 
 _KINDS: dict[str, DesignKind] = {k.name: k for k in (
     pid.KIND,
@@ -16,6 +17,8 @@ _KINDS: dict[str, DesignKind] = {k.name: k for k in (
     lqr.KIND,
     place.KIND,
     mpc.KIND,
+    cascade.KIND,
+    cascade_ff.KIND,
 )}
 
 

@@ -138,6 +138,31 @@ class Pulse:
             raise RecoilError(f"impulse: {self.impulse!r} N*s differs from the table's "
                               f"trapezoid integral {area!r} N*s")
 
+    def scaled(self, *, impulse: float, duration: float) -> "Pulse":
+        """The same shape stretched to ``duration`` [s] and scaled to ``impulse`` [N*s].
+
+        .. math:: F'(t) = \\frac{I'}{I}\\,\\frac{T}{T'}\\,F\\!\\left(t\\,\\frac{T}{T'}\\right)
+
+        (a round whose charge or barrel differs from the nominal one).
+        """
+        impulse = check_number("impulse", impulse, "N*s")
+        duration = check_number("duration", duration, "s")
+        if self.shape != "table":
+            return Pulse(self.shape, impulse, duration)
+        stretch, gain = duration / self.duration, (impulse / self.impulse) * (self.duration
+                                                                            / duration)
+        times = tuple(float(t * stretch) for t in self.times[:-1]) + (duration,)
+        return Pulse("table", impulse, duration, times, tuple(float(f * gain)
+                                                             for f in self.forces))
+
+    def unit(self) -> tuple[str, tuple[float, ...], tuple[float, ...]]:
+        """The shape alone, :math:`F(\\tau T) T / I` on :math:`\\tau \\in [0, 1]`: equal for
+        pulses that differ only by :meth:`scaled`."""
+        if self.shape != "table":
+            return self.shape, (), ()
+        return ("table", tuple(round(t / self.duration, 12) for t in self.times),
+                tuple(round(f * self.duration / self.impulse, 12) for f in self.forces))
+
     @property
     def peak(self) -> float:
         """Maximum force [N]; ``1.5 I/T`` (parabola), ``I/T`` (rectangle), ``pi I/(2T)``."""

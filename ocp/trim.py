@@ -119,3 +119,72 @@ def operating_point(model: PlantModel, *, state: dict[str, float] | None = None,
                         f"actuator limits (residual {residual:.3g} in d{worst}/dt{ratio})")
     return OperatingPoint(model=model.name, states=model.states, controls=model.controls,
                           x=x_opt, u=u_opt, residual=residual)
+
+
+def trim_variants(model: PlantModel, op: OperatingPoint, params: np.ndarray, *,
+                  iterations: int = 8, tol: float = RESIDUAL_TOL) -> tuple[np.ndarray, np.ndarray]:
+    """Trims of ``model`` with each row of ``params`` as its parameter vector, from ``op``.
+
+    The same equilibrium as :func:`operating_point` (states outside ``model.trim_free`` held at
+    ``op``'s values; controls and free states solved, the controls tie-broken towards
+    ``op.u``), found for many parameter sets at once by Gauss-Newton from ``op`` on
+
+    .. math:: r(w; p) = \\big(f(x(w), u(w), 0, p),\\ \\epsilon\\,(u - u^*) / s\\big)
+
+    (the batch's campaigns draw plants a few per cent from nominal, where Newton converges in
+    a handful of iterations), the controls clipped to the actuator bounds.
+
+    Parameters
+    ----------
+    model : PlantModel
+        The nominal plant (its structure; ``model.p`` is replaced by each row).
+    op : OperatingPoint
+        Its trim: the start, and the fixed states.
+    params : numpy.ndarray
+        ``(n, len(model.p))`` parameter vectors.
+
+    Returns
+    -------
+    x, u : numpy.ndarray
+        ``(n, nx)`` trim states and ``(n, nu)`` controls.
+
+    Raises
+    ------
+    TrimError
+        Naming the first parameter set with no equilibrium within the actuator limits.
+    """
+    params = np.atleast_2d(np.asarray(params, dtype=float))
+    names = model.state_names()
+    free = [i for i, n in enumerate(names) if n in model.trim_free]
+    w = ca.SX.sym("w", model.nu + len(free))
+    p = ca.SX.sym("p", len(model.p))
+    x = ca.SX(np.asarray(op.x, dtype=float))
+    for k, i in enumerate(free):
+        x[i] = w[model.nu + k]
+    u = w[:model.nu]
+    xdot = model.f(x, u, ca.DM.zeros(model.nd), p)
+    scale = np.maximum(np.abs(model.u_nominal), 1.0)
+    r = ca.vertcat(xdot, _TIE_BREAK * (u - ca.DM(op.u)) / scale)
+    n = len(params)
+    lb = np.concatenate([model.u_min, np.full(len(free), -np.inf)])
+    ub = np.concatenate([model.u_max, np.full(len(free), np.inf)])
+    W = np.tile(np.concatenate([op.u, np.asarray(op.x)[free]])[:, None], (1, n))
+    # As operating_point: the tie-broken problem first, then the equations alone (minimum-norm
+    # steps) so that the residual reaches round-off.
+    for residual, count in ((r, iterations), (xdot, 3)):
+        newton = ca.Function("trim_newton", [w, p], [residual, ca.jacobian(residual, w)]).map(n)
+        for _ in range(count):
+            res, jac = (np.asarray(v) for v in newton(W, params.T))
+            jac = jac.reshape(res.shape[0], n, W.shape[0]).transpose(1, 0, 2)
+            step = np.stack([np.linalg.lstsq(jac[k], res[:, k], rcond=None)[0]
+                             for k in range(n)])
+            W = np.clip(W - step.T, lb[:, None], ub[:, None])
+    rates = np.abs(np.asarray(newton(W, params.T)[0]))
+    worst = int(np.argmax(rates.max(axis=0)))
+    if rates[:, worst].max() > tol:
+        raise TrimError(f"{model.name} with parameter set {worst} has no equilibrium near the "
+                        f"nominal one within its actuator limits (residual "
+                        f"{rates[:, worst].max():.3g})")
+    xs = np.tile(np.asarray(op.x, dtype=float), (n, 1))
+    xs[:, free] = W[model.nu:].T
+    return xs, W[:model.nu].T.copy()

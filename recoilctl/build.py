@@ -6,7 +6,7 @@ plain values and never a study.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -53,7 +53,8 @@ def design_spec(study: Study, model: PlantModel, op: OperatingPoint) -> DesignSp
     return DesignSpec(model=model, op=op, rate_hz=spec.rate_hz, gains=spec.gains,
                       options=spec.options, saturate=spec.saturate,
                       anti_windup=spec.anti_windup, preset=spec.preset,
-                      setpoint=scenario.reference, shots=scenario.shots,
+                      setpoint=scenario.reference,
+                      shots=tuple(t + scenario.trigger_latency for t in scenario.shots),
                       jitter=scenario.trigger_jitter,
                       pulse=study.launcher.pulse if study.launcher else None,
                       recoil_input=kick(study, model))
@@ -86,6 +87,7 @@ def build_scenario(study: Study, model: PlantModel, op: OperatingPoint) -> Scena
                     pulse=study.launcher.pulse if study.launcher else None,
                     recoil_input=np.zeros(model.nd) if b is None else b,
                     shots=spec.shots, trigger_jitter=spec.trigger_jitter,
+                    trigger_latency=spec.trigger_latency,
                     sensor_noise=spec.sensor_noise, sensor_delay=spec.sensor_delay,
                     seed=spec.seed)
 
@@ -124,6 +126,24 @@ def design_candidates(study: Study, model: PlantModel, op: OperatingPoint, *,
         if kind.candidates is not None and kind.applies_to(model.name):
             designs.update(kind.candidates(base))
     return designs
+
+
+def select(candidates: Mapping[str, DesignFactory], names: tuple[str, ...] | None
+           ) -> dict[str, DesignFactory]:
+    """The candidates called ``names`` (all of them when None), in comparison order.
+
+    Raises
+    ------
+    StudyError
+        For a name that is not a candidate.
+    """
+    if names is None:
+        return dict(candidates)
+    unknown = [n for n in names if n not in candidates]
+    if unknown:
+        raise StudyError(f"--designs: no candidate design {unknown[0]!r} for this study "
+                         f"(expected some of {', '.join(candidates)})")
+    return {n: f for n, f in candidates.items() if n in names}
 
 
 def analogy_tuning(study: Study, model: PlantModel, op: OperatingPoint) -> TuningResult:

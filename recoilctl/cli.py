@@ -1,47 +1,40 @@
 """The ``recoilctl`` command line: every verb takes a study (or the built-in default).
 
-This module only parses arguments and prints; the verbs' work is in :mod:`recoilctl.verbs`,
-:mod:`recoilctl.pipeline`, :mod:`recoilctl.records` and :mod:`recoilctl.benchmarks`. Bad input
-of any kind ends with one line on stderr and exit status 2, with nothing written; an interrupt
-(Ctrl-C) with exit status 130; a library warning is said in one line, never as a raw warning.
+This module declares the verbs and their arguments and turns every failure into its one line;
+each verb's command is in :mod:`recoilctl.commands`. Bad input of any kind ends with one line on
+stderr and exit status 2, with nothing written; an interrupt (Ctrl-C) with exit status 130; a
+library warning is said in one line, never as a raw warning.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import warnings
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from tqdm import tqdm
-
-from recoilctl import text
-from recoilctl.benchmarks import bench_mpc, bench_tuning
-from recoilctl.benchmarks.reproduce import reproduction_page
-from recoilctl.build import build_plant
-from recoilctl.compare import compare_runs, load_metrics
+from recoilctl import commands, text
+from recoilctl.benchmarks.verb import BENCHMARKS
 from recoilctl.design import registry
+from recoilctl.design.codegen import CodegenError
 from recoilctl.design.controller import ControllerError
 from recoilctl.design.stability import UnstableError
 from recoilctl.design.tuning import TuningError
+from recoilctl.executors import EXECUTORS, ExecutorError
 from recoilctl.interrupts import stop_if, watching
-from recoilctl.io import write_atomic
 from recoilctl.launch import INTERRUPTED
 from recoilctl.ocp.params import ParameterError
 from recoilctl.ocp.recoil import RecoilError
-from recoilctl.ocp.trim import TrimError, operating_point
-from recoilctl.pipeline import QUICK, run
-from recoilctl.records import check_target, write_run
-from recoilctl.report import write_report
-from recoilctl.study import Study, StudyError, load_study
-from recoilctl.verbs import design_report, linearize_report, simulate_report, tune_report
+from recoilctl.ocp.trim import TrimError
+from recoilctl.pipeline import QUICK
+from recoilctl.study import StudyError
+from recoilctl.verbs import linearize_report, simulate_report, tune_report
 from recoilctl.version import __version__
 
 USER_ERRORS = (StudyError, ParameterError, TrimError, ControllerError, RecoilError,
-               UnstableError, TuningError)
+               UnstableError, TuningError, CodegenError, ExecutorError)
 
 
 class UsageError(Exception):
@@ -53,100 +46,20 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
-def _study(args: argparse.Namespace, *switch: str) -> Study:
-    return load_study(args.study, switch + tuple(args.set))
-
-
-def _emit(args: argparse.Namespace, report: dict[str, Any], show: Callable[[], None]) -> int:
-    if args.json:
-        print(json.dumps(report, allow_nan=False))
-    else:
-        show()
-    return 0
-
-
-def _study_verb(compute: Callable[[Study], dict[str, Any]],
-                show: Callable[[dict[str, Any], str], None]) -> Callable[..., int]:
-    def verb(args: argparse.Namespace) -> int:
-        study = _study(args)
-        report = compute(study)
-        return _emit(args, report, lambda: show(report, study.source))
-    return verb
-
-
-def _cmd_design(args: argparse.Namespace) -> int:
-    # --method switches the kind before the study is validated, like --set controller.kind:
-    # the file's settings of another kind are left out, the method's own keys accepted.
-    report = design_report(_study(args, *(() if args.method is None
-                                          else (f"controller.kind={args.method}",))))
-    return _emit(args, report, lambda: text.design(report))
-
-
-def _cmd_run(args: argparse.Namespace) -> int:
-    study = _study(args)
-    out = Path(args.out)
-    check_target(out)
-    names = tuple(args.designs.split(",")) if args.designs else None
-    quiet = args.quiet or not sys.stderr.isatty()
-    with watching() as interrupted:
-        with tqdm(disable=quiet, file=sys.stderr, unit="stage", bar_format="{desc}") as bar:
-            result = run(study, quick=args.quick, designs=names,
-                         progress=bar.set_description_str)
-        stop_if(interrupted)
-        write_run(result, out)
-    results = result.results()
-    if args.json:
-        print(json.dumps({"out": str(out), "metrics": result.metrics(),
-                          "verdict": results["verdict"]}, allow_nan=False))
-    else:
-        text.run(results, out)
-    return 1 if result.failed else 0
-
-
-def _cmd_report(args: argparse.Namespace) -> int:
-    path = Path(args.run_dir) / "results.json"
-    try:
-        results = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as err:
-        raise StudyError(f"{path}: cannot read the run's results ({err})") from None
-    written = write_report(results, Path(args.run_dir))
-    print(f"report: {Path(args.run_dir) / 'report.html'} ({len(written)} files)")
-    return 0
-
-
-def _cmd_compare(args: argparse.Namespace) -> int:
-    diff = compare_runs(load_metrics(args.run_a), load_metrics(args.run_b))
-    return _emit(args, diff, lambda: text.compare(diff))
-
-
-def _cmd_bench(args: argparse.Namespace) -> int:
-    if args.what == "mpc":
-        result = bench_mpc.run(quick=args.quick)
-        return _emit(args, result, lambda: print(bench_mpc.format_table(result)))
-    study = _study(args)
-    if study.controller is None or study.controller.kind != "pid":
-        raise StudyError("controller.kind: the tuning benchmark sweeps a planar pid")
-    model = build_plant(study)
-    result = bench_tuning.run(model, operating_point(model), base_gains=study.controller.gains,
-                              grid=args.grid)
-    return _emit(args, result, lambda: text.bench_tune(result, model.name))
-
-
-def _cmd_reproduce(args: argparse.Namespace) -> int:
-    page = reproduction_page(_study(args))
-    if args.out:
-        write_atomic(Path(args.out), page)
-    else:
-        sys.stdout.write(page)
-    return 0
-
-
 def _study_arguments(parser: argparse.ArgumentParser, *, json_flag: bool = True) -> None:
     parser.add_argument("study", nargs="?", help="study TOML file (default: built-in study)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a study value, e.g. plant.params.m=1.2")
     if json_flag:
         parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _executor_arguments(parser: argparse.ArgumentParser, *, what: str = "campaign batches"
+                        ) -> None:
+    parser.add_argument("--executor", choices=EXECUTORS, default="processes",
+                        help=f"where {what} run (default: processes, all cores)")
+    parser.add_argument("--scheduler", metavar="ADDR", help="a Dask scheduler, tcp://host:port")
+    parser.add_argument("--workers", type=int, help="worker processes (default: one per core)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -157,43 +70,98 @@ def build_parser() -> argparse.ArgumentParser:
     verbs = parser.add_subparsers(dest="verb", required=True, parser_class=_Parser)
 
     def verb(name: str, doc: str, command: Callable[..., int], *, study: bool = True,
-             json_flag: bool = True) -> argparse.ArgumentParser:
+             json_flag: bool = True, autopilot: bool = False) -> argparse.ArgumentParser:
         sub = verbs.add_parser(name, help=doc)
+        if autopilot:
+            sub.add_argument("autopilot", choices=("px4", "ardupilot"))
         if study:
             _study_arguments(sub, json_flag=json_flag)
         sub.set_defaults(run=command)
         return sub
 
     verb("linearize", "trim, linearise, transfer functions and second-order fits",
-         _study_verb(linearize_report, text.linearize))
+         commands.study_verb(linearize_report, text.linearize))
     verb("simulate", "nonlinear closed loop through the study's shots, with per-shot metrics",
-         _study_verb(simulate_report, text.simulate))
+         commands.study_verb(simulate_report, text.simulate))
     verb("tune", "spring-mass-damper analogy tuning (thesis §3.2)",
-         _study_verb(tune_report, text.tune))
-    run_ = verb("run", "the whole pipeline: designs, validation, exports, report", _cmd_run)
+         commands.study_verb(tune_report, text.tune))
+    run_ = verb("run", "the whole pipeline: designs, validation, exports, report", commands.cmd_run)
     run_.add_argument("--out", default="recoilctl-run", metavar="DIR",
                       help="output folder (default: ./recoilctl-run)")
     run_.add_argument("--quick", action="store_true", help=f"reduced scenarios ({QUICK})")
     run_.add_argument("--designs", metavar="A,B,...", help="only these candidate designs")
     run_.add_argument("--quiet", action="store_true", help="no progress display")
-    rpt = verb("report", "rebuild a run's report from its saved results", _cmd_report,
+    run_.add_argument("--campaign", type=int, metavar="N", help="fly every design in N worlds "
+                      "drawn from [campaign]'s spreads: the report's robustness section")
+    _executor_arguments(run_, what="the designs' validation (local processes) and campaign "
+                        "batches")
+    rpt = verb("report", "rebuild a run's report from its saved results", commands.cmd_report,
                study=False)
     rpt.add_argument("run_dir", metavar="RUN_DIR")
-    cmp_ = verb("compare", "what changed between two runs", _cmd_compare, study=False)
+    cmp_ = verb("compare", "what changed between two runs", commands.cmd_compare, study=False)
     cmp_.add_argument("run_a", metavar="RUN_A")
     cmp_.add_argument("run_b", metavar="RUN_B")
     cmp_.add_argument("--json", action="store_true", help="print one JSON object")
-    des = verb("design", "a controller design and its gain table", _cmd_design)
+    des = verb("design", "a controller design and its gain table", commands.cmd_design)
     des.add_argument("--method", choices=registry.names(),
                      help="design method (default: the study's controller.kind)")
-    ben = verb("bench", "benchmarks that print measured figures and ratios", _cmd_bench)
-    ben.add_argument("what", choices=("tune", "mpc"), help="what to benchmark (mpc runs its "
-                     "fixed planar3dof and quad3d problems; tune sweeps the study)")
+    gen = verb("codegen", "a design as a self-contained C99 module <out>/<kind>.{h,c}",
+               commands.cmd_codegen)
+    gen.add_argument("--method", choices=registry.names(),
+                     help="design method (default: the study's controller.kind)")
+    gen.add_argument("--out", default="code", metavar="DIR",
+                     help="output folder (default: ./code)")
+    width = gen.add_mutually_exclusive_group()
+    width.add_argument("--float32", action="store_true", help="single-precision reals")
+    width.add_argument("--float64", action="store_true",
+                       help="double-precision reals (the default)")
+    ben = verb("bench", "benchmarks that print measured figures and ratios", commands.cmd_bench)
+    ben.add_argument("what", choices=BENCHMARKS, help="what to benchmark (mpc and codegen run "
+                     "their fixed planar3dof and quad3d problems; tune sweeps the study; "
+                     "campaign flies the study's campaign on every executor)")
     ben.add_argument("--grid", type=int, default=100, help="points per gain axis (tune)")
-    ben.add_argument("--quick", action="store_true", help="short closed loop (mpc)")
+    ben.add_argument("--quick", action="store_true", help="short closed loops, fewer samples (mpc, codegen, "
+                     "campaign)")
+    cam = verb("campaign", "Monte Carlo campaign: every design in worlds drawn from the "
+               "field's spreads", commands.cmd_campaign)
+    cam.add_argument("--samples", type=int, help="worlds (default: campaign.samples)")
+    _executor_arguments(cam)
+    cam.add_argument("--designs", metavar="A,B,...", help="only these candidate designs")
+    cam.add_argument("--out", default="recoilctl-campaign", metavar="DIR",
+                     help="campaign folder (default: ./recoilctl-campaign)")
+    cam.add_argument("--resume", action="store_true", help="complete the campaign in --out")
+    swp = verb("sweep", "the study's design over a grid or Latin hypercube of its settings: "
+               "every point flown, the table and its Pareto front", commands.cmd_sweep)
+    swp.add_argument("--param", action="append", default=[], metavar="KEY=LO:HI[:N][:log][:int]",
+                     help="a swept range of a study key: N grid points (default 5), evenly "
+                     "spaced in the logarithm with log, rounded to integers with int")
+    swp.add_argument("--values", action="append", default=[], metavar="KEY=A,B,...",
+                     help="a swept list of values of a study key")
+    swp.add_argument("--lhs", type=int, metavar="N", help="N points of a Latin hypercube over "
+                     "the ranges instead of the grid")
+    swp.add_argument("--seed", type=int, default=0, help="the hypercube's seed (default 0)")
+    swp.add_argument("--samples", type=int, default=0, metavar="M", help="judge each point "
+                     "by an M-sample campaign, the same worlds at every point (default 0: "
+                     "nominal flight)")
+    swp.add_argument("--executor", choices=EXECUTORS, default="processes",
+                     help="where the points fly (default: processes, all cores)")
+    swp.add_argument("--scheduler", metavar="ADDR", help="a Dask scheduler, tcp://host:port")
+    swp.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    swp.add_argument("--out", default="recoilctl-sweep", metavar="DIR",
+                     help="sweep folder (default: ./recoilctl-sweep)")
     rep = verb("reproduce", "the thesis's chapter 3 and 5 tables in simulation, as Markdown",
-               _cmd_reproduce, json_flag=False)
+               commands.cmd_reproduce, json_flag=False)
     rep.add_argument("--out", metavar="FILE", help="write the page here (default: stdout)")
+    exp = verb("export", "a design as PX4 (QGroundControl .params) or ArduPilot (.param) "
+               "parameters, range-checked", commands.cmd_export, autopilot=True)
+    exp.add_argument("--design", required=True, metavar="NAME",
+                     help="a candidate design of the study (as in run --designs)")
+    exp.add_argument("--out", metavar="FILE", help="write the parameter file here (and a "
+                     "cascade-ff profile as <stem>.ff.csv, <stem>.ff.h); default: stdout")
+    imp = verb("import", "a PX4 or ArduPilot parameter file as a cascade design on the "
+               "study's plant", commands.cmd_import, study=False, autopilot=True)
+    imp.add_argument("file", metavar="FILE")
+    _study_arguments(imp)
     return parser
 
 

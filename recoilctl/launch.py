@@ -21,7 +21,10 @@ def main() -> int:
         try:
             from recoilctl import cli  # the seconds-long import, watched (module docstring)
             stop_if(interrupted)
-        except KeyboardInterrupt:
+        except BaseException:
+            # An extension module interrupted while it initialises fails to import instead.
+            if not interrupted():
+                raise
             print("recoilctl: interrupted; nothing was written", file=sys.stderr)
             return INTERRUPTED
         return cli.main()

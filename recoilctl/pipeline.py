@@ -3,9 +3,10 @@
 trim -> linear analysis (transfer functions, second-order fits) -> the thesis's analogy
 tuning -> every candidate design (:func:`recoilctl.build.design_candidates`) -> the
 physical-limit OCP -> nonlinear validation of each design (single shot, trigger delays, a
-burst) -> the verdict. :func:`run` returns a :class:`RunResult`, which serialises to the run
-folder's ``results.json`` and ``metrics.json`` (:mod:`recoilctl.records` writes the folder).
-Nothing here reads or writes a file.
+burst) -> the verdict -> with ``campaign``, the robustness campaign
+(:mod:`recoilctl.robustness`). :func:`run` returns a :class:`RunResult`, which serialises to
+the run folder's ``results.json`` and ``metrics.json`` (:mod:`recoilctl.records` writes the
+folder). Nothing here reads or writes a file.
 """
 
 from __future__ import annotations
@@ -13,20 +14,22 @@ from __future__ import annotations
 import dataclasses
 import importlib.metadata
 import sys
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
 import numpy as np
 
 from recoilctl.build import (analogy_tuning, build_controller, build_judging, build_plant,
-                             build_scenario, design_candidates, launcher_direction, rate_of)
-from recoilctl.design.kind import DesignFactory
+                             build_scenario, design_candidates, launcher_direction, rate_of,
+                             select)
 from recoilctl.design.tuning import TuningResult
 from recoilctl.interrupts import stop_if, watching
 from recoilctl.linearize.analysis import LinearAnalysis, analyse
 from recoilctl.ocp.limit import physical_limit
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.trim import OperatingPoint, operating_point
+from recoilctl.robustness import Robustness, assess
 from recoilctl.study import Study, StudyError, study_as_dict
 from recoilctl.validate.run import (JITTERS_MS, DesignResult, RunScenarios, Verdict,
                                     validate_designs, verdict)
@@ -120,6 +123,8 @@ class RunResult:
         The physical-limit OCP.
     verdict : Verdict
         The best design for aim.
+    robustness : Robustness or None
+        The designs flown in a campaign (``run --campaign N``).
     """
 
     study: Study
@@ -130,6 +135,7 @@ class RunResult:
     designs: Mapping[str, DesignResult]
     limit: LimitResult
     verdict: Verdict
+    robustness: Robustness | None = None
 
     @property
     def failed(self) -> tuple[str, ...]:
@@ -149,6 +155,8 @@ class RunResult:
         out["designs"] = {name: d.as_dict() for name, d in self.designs.items()}
         out["ocp"] = self.limit.as_dict()
         out["verdict"] = self.verdict.as_dict()
+        if self.robustness is not None:
+            out["robustness"] = self.robustness.as_dict()
         return out
 
     def metrics(self) -> dict[str, Any]:
@@ -216,24 +224,6 @@ def physical_limit_of(study: Study, model: PlantModel, op: OperatingPoint,
                        t=tuple(sol.t.tolist()), theta_deg=tuple(theta.tolist()))
 
 
-def select(candidates: Mapping[str, DesignFactory], names: tuple[str, ...] | None
-           ) -> dict[str, DesignFactory]:
-    """The candidates called ``names`` (all of them when None), in comparison order.
-
-    Raises
-    ------
-    StudyError
-        For a name that is not a candidate.
-    """
-    if names is None:
-        return dict(candidates)
-    unknown = [n for n in names if n not in candidates]
-    if unknown:
-        raise StudyError(f"--designs: no candidate design {unknown[0]!r} for this study "
-                         f"(expected some of {', '.join(candidates)})")
-    return {n: f for n, f in candidates.items() if n in names}
-
-
 def _with_gaps(designs: Mapping[str, DesignResult], limit: LimitResult
                ) -> dict[str, DesignResult]:
     """Each design's peak deviation over the OCP's (None where either is missing)."""
@@ -247,7 +237,8 @@ def _with_gaps(designs: Mapping[str, DesignResult], limit: LimitResult
 
 
 def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = None,
-        progress: Progress | None = None) -> RunResult:
+        progress: Progress | None = None, workers: int = 1, campaign: int = 0,
+        pool: Executor | None = None, flown: Callable[[int], None] | None = None) -> RunResult:
     """The main job on ``study`` (module docstring).
 
     Parameters
@@ -260,6 +251,15 @@ def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = 
         Only these candidates (default: every one, :func:`recoilctl.build.design_candidates`).
     progress : callable, optional
         Called with the name of each stage (and each design) as it starts.
+    workers : int
+        Local processes judging the designs in parallel (1: in this process); the results
+        are the same.
+    campaign : int
+        Worlds per design of the robustness campaign (0: none).
+    pool : concurrent.futures.Executor, optional
+        Where the campaign's batches run (default: this process).
+    flown : callable, optional
+        Called with the number of samples each finished campaign batch flew.
 
     Raises
     ------
@@ -293,13 +293,20 @@ def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = 
             results = validate_designs(
                 model, op, candidates, scenarios, build_judging(study),
                 launcher_direction=launcher_direction(study),
-                progress=(lambda name: stage(f"design {name}")) if progress else None)
+                progress=(lambda name: stage(f"design {name}")) if progress else None,
+                workers=workers)
             stage("physical limit")
             limit = physical_limit_of(study, model, op, scenarios.single)
+            robust = None
+            if campaign:
+                stage(f"campaign of {campaign} samples")
+                robust = assess(study, {n: d.gain_table for n, d in results.items()},
+                                samples=campaign, pool=pool, progress=flown)
         except Exception:
             stop_if(interrupted)
             raise
         stop_if(interrupted)
     results = _with_gaps(results, limit)
     return RunResult(study=study, quick=quick, versions=versions(), linear=linear,
-                     tuning=tuning, designs=results, limit=limit, verdict=verdict(results))
+                     tuning=tuning, designs=results, limit=limit, verdict=verdict(results),
+                     robustness=robust)

@@ -1,8 +1,13 @@
 """The run folder: what the main job leaves behind, written so that it is whole or absent.
 
 Layout (a public contract): ``results.json``, ``metrics.json``, ``study.json`` (the resolved
-study), ``versions.json``, ``gains/<design>.{json,csv,toml,h}``, ``trajectories/<design>.csv``
-and the report (``report.html``, ``report.md``, ``figures/``, ``tables/``).
+study), ``versions.json``, ``gains/<design>.{json,csv,toml,h}``, ``code/<design>.{h,c}`` (the
+design as a C99 module, for every design whose kind has a code generator and whose gain table
+rebuilds it), ``trajectories/<design>.csv`` and the report (``report.html``, ``report.md``,
+``figures/``, ``tables/``).
+
+``autopilot/`` holds every design as PX4 and ArduPilot parameter files, a cascade-ff design's
+feed-forward profile as CSV and C, and ``index.json`` (:mod:`recoilctl.autopilot`).
 
 Everything is written into a fresh folder beside the target and moved into place at the end,
 so an interrupted or failed write leaves the previous run folder (or none), never one that
@@ -18,8 +23,10 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from recoilctl.build import export_params
+from recoilctl.build import build_plant, export_params
+from recoilctl.design.codegen import CodegenError, code_from_table
 from recoilctl.design.export import c_identifier, export_all
+from recoilctl.autopilot import write_run_autopilot
 from recoilctl.io import write_atomic
 from recoilctl.pipeline import RunResult
 from recoilctl.report import write_report
@@ -54,8 +61,17 @@ def _write_into(folder: Path, result: RunResult) -> None:
         if design.gain_table is not None:
             export_all(design.gain_table, folder / "gains", name=name, study_params=params,
                        prefix=f"{c_identifier(name)}_")
+            try:
+                code = code_from_table(design.gain_table, build_plant(result.study), None,
+                                       name=name, study_params=params)
+            except CodegenError:
+                code = None  # the gain table does not determine this design's code
+            if code is not None:
+                code.write(folder / "code")
         if design.trajectory is not None:
             write_atomic(folder / "trajectories" / f"{name}.csv", design.trajectory.to_csv())
+    write_run_autopilot(folder, {n: d.gain_table for n, d in result.designs.items()
+                                 if d.gain_table is not None}, result.study)
     write_atomic(folder / "study.json", _dump(study_as_dict(result.study)))
     write_atomic(folder / "versions.json", _dump(results["versions"]))
     write_atomic(folder / "metrics.json", _dump(result.metrics()))

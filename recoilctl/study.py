@@ -18,6 +18,7 @@ from typing import Any, Mapping
 
 from recoilctl.design import registry
 from recoilctl.design.kind import OptionError
+from recoilctl.distributions import Distribution, DistributionError, parse
 from recoilctl.ocp.launcher import preset as launcher_preset
 from recoilctl.ocp.params import ParameterError, validate
 from recoilctl.ocp.plants import PLANTS
@@ -145,6 +146,8 @@ class ScenarioSpec:
         The burst as given, when one was.
     trigger_jitter : float
         Upper bound of the seeded uniform trigger delay [s].
+    trigger_latency : float
+        Fixed delay of every shot after its command [s] (the trigger's dead time).
     reference : Mapping[str, float]
         Setpoints by state name (hover at the origin when empty) [state units].
     sensor_noise : Mapping[str, float]
@@ -165,6 +168,7 @@ class ScenarioSpec:
     shots: tuple[float, ...] = (0.5,)
     burst: Mapping[str, float] | None = None
     trigger_jitter: float = 0.0
+    trigger_latency: float = 0.0
     reference: Mapping[str, float] = dataclasses.field(default_factory=dict)
     sensor_noise: Mapping[str, float] = dataclasses.field(default_factory=dict)
     sensor_delay: float = 0.0
@@ -204,6 +208,31 @@ class TuningSpec:
 
 
 @dataclass(frozen=True)
+class CampaignSpec:
+    """``[campaign]``: a Monte Carlo campaign over the true world (thesis §5.1's precision in
+    the field's spreads), :mod:`recoilctl.campaign`.
+
+    Parameters
+    ----------
+    samples : int
+        Number of worlds.
+    seed : int
+        Seed of every draw (a sample's world depends on the seed and its index only).
+    defaults : bool
+        Draw the default spreads (:mod:`recoilctl.spreads`) for the keys the study does not
+        name.
+    draws : Mapping[str, Distribution]
+        Distributions by dotted study key (:mod:`recoilctl.distributions`).
+    """
+
+    samples: int = 1000
+    seed: int = 0
+    defaults: bool = True
+    draws: Mapping[str, Distribution] = dataclasses.field(
+        default_factory=lambda: MappingProxyType({}))
+
+
+@dataclass(frozen=True)
 class Study:
     """A validated study: what to model, what kicks it, how it is controlled, what to run.
 
@@ -217,6 +246,7 @@ class Study:
     scenario: ScenarioSpec
     source: str
     tuning: TuningSpec = TuningSpec()
+    campaign: CampaignSpec = CampaignSpec()
 
 
 def _keys(table: Any, path: str, allowed: tuple[str, ...]) -> dict[str, Any]:
@@ -396,6 +426,7 @@ def _controller(table: Any) -> ControllerSpec:
 
 
 SCENARIO_KEYS = ("t_end", "output_dt", "initial", "shots", "burst", "trigger_jitter",
+                 "trigger_latency",
                  "reference", "sensor_noise", "sensor_delay", "seed", "recovery_tol_deg",
                  "recovery_tol_rate_deg_s", "target_distance")
 
@@ -470,6 +501,7 @@ def _scenario(table: Any, plant: PlantSpec, *, armed: bool) -> ScenarioSpec:
         sensor_noise=_by_state(table.get("sensor_noise", {}), "scenario.sensor_noise", names,
                                minimum=0.0),
         trigger_jitter=scalar("trigger_jitter", minimum=0.0),
+        trigger_latency=scalar("trigger_latency", minimum=0.0),
         sensor_delay=scalar("sensor_delay", minimum=0.0),
         recovery_tol_deg=scalar("recovery_tol_deg", positive=True),
         recovery_tol_rate_deg_s=scalar("recovery_tol_rate_deg_s", positive=True),
@@ -506,6 +538,46 @@ def _tuning(table: Any) -> TuningSpec:
         grid=grid, open_loops=tuple(loops), method=method)
 
 
+def drawable_keys(plant: PlantSpec, launcher: LauncherSpec | None) -> tuple[str, ...]:
+    """The study keys a campaign may draw: scalar plant parameters, the launcher's impulse,
+    duration and offset, the trigger's jitter and latency, sensor noise and initial states."""
+    keys = [f"plant.params.{f.name}" for f in dataclasses.fields(plant.params)
+            if not isinstance(f.default, tuple)]
+    if launcher is not None:
+        keys += ["launcher.impulse", "launcher.duration"]
+        if "offset" in PLANTS[plant.model].launcher_keys:
+            keys.append("launcher.offset")
+    keys += ["scenario.trigger_jitter", "scenario.trigger_latency"]
+    states = PLANTS[plant.model].build(plant.params).state_names()
+    keys += [f"scenario.{table}.{n}" for table in ("sensor_noise", "initial") for n in states]
+    return tuple(keys)
+
+
+def _campaign(table: Any, plant: PlantSpec, launcher: LauncherSpec | None) -> CampaignSpec:
+    table = _keys(table, "campaign", ("samples", "seed", "defaults")
+                  + drawable_keys(plant, launcher))
+    default = CampaignSpec()
+    out: dict[str, Any] = {}
+    for key in ("samples", "seed"):
+        value = table.get(key, getattr(default, key))
+        least = 1 if key == "samples" else 0
+        if isinstance(value, bool) or not isinstance(value, int) or value < least:
+            raise StudyError(f"campaign.{key}: must be an integer >= {least} (got {value!r})")
+        out[key] = value
+    defaults = table.get("defaults", True)
+    if not isinstance(defaults, bool):
+        raise StudyError(f"campaign.defaults: must be true or false (got {defaults!r})")
+    draws = {}
+    for key, value in table.items():
+        if key in ("samples", "seed", "defaults"):
+            continue
+        try:
+            draws[key] = parse(value)
+        except DistributionError as err:
+            raise StudyError(f"campaign.{key}: {err}") from None
+    return CampaignSpec(defaults=defaults, draws=MappingProxyType(draws), **out)
+
+
 def parse_study(data: dict[str, Any], *, base: Path = Path("."), source: str = "<data>"
                 ) -> Study:
     """Validate a study given as parsed TOML data.
@@ -524,7 +596,7 @@ def parse_study(data: dict[str, Any], *, base: Path = Path("."), source: str = "
     StudyError
         Naming the dotted key path and the reason.
     """
-    _keys(data, "", ("plant", "launcher", "controller", "scenario", "tuning"))
+    _keys(data, "", ("plant", "launcher", "controller", "scenario", "tuning", "campaign"))
     if "plant" not in data:
         raise StudyError("plant: missing section [plant]")
     plant = _plant(data["plant"])
@@ -543,7 +615,21 @@ def parse_study(data: dict[str, Any], *, base: Path = Path("."), source: str = "
                          f"(it designs for {', '.join(plants)})")
     scenario = _scenario(data.get("scenario", {}), plant, armed=launcher is not None)
     return Study(plant=plant, launcher=launcher, controller=controller, scenario=scenario,
-                 source=source, tuning=_tuning(data.get("tuning", {})))
+                 source=source, tuning=_tuning(data.get("tuning", {})),
+                 campaign=_campaign(data.get("campaign", {}), plant, launcher))
+
+
+def _key_path(key: str, assignment: str) -> list[str]:
+    """A dotted TOML key as its parts (quoted parts may hold dots: ``campaign."plant.m"``)."""
+    try:
+        node: Any = tomllib.loads(f"{key} = 0")
+    except tomllib.TOMLDecodeError:
+        raise StudyError(f"--set {assignment}: {key!r} is not a dotted key") from None
+    parts = []
+    while isinstance(node, dict):
+        (part, node), = node.items()
+        parts.append(part)
+    return parts
 
 
 def apply_override(data: dict[str, Any], assignment: str) -> tuple[str, ...]:
@@ -559,7 +645,7 @@ def apply_override(data: dict[str, Any], assignment: str) -> tuple[str, ...]:
         value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         value = text
-    parts = key.strip().split(".")
+    parts = _key_path(key.strip(), assignment)
     node = data
     for i, part in enumerate(parts[:-1]):
         child = node.setdefault(part, {})

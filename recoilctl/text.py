@@ -6,6 +6,8 @@ run's results) and prints it; nothing here computes a number.
 
 from __future__ import annotations
 
+import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -135,7 +137,8 @@ def design(report: dict[str, Any]) -> None:
 
 
 def run(results: dict[str, Any], out: Path) -> None:
-    """The comparison table of a run, the OCP, the verdict and where the report is."""
+    """The comparison table of a run, the OCP, the verdict (and the robust one after a
+    campaign) and where the report is."""
     print(f"{'design':<18} {'status':<9} {'exit [deg]':>10} {'peak [deg]':>10} "
           f"{'recovery [s]':>12} {'pos exc [m]':>11} {'gap to limit':>12}")
     for name, e in results["designs"].items():
@@ -153,6 +156,12 @@ def run(results: dict[str, Any], out: Path) -> None:
     print(f"physical limit (OCP): {_fmt(ocp.get('peak_deviation_deg'), '.3f')} deg peak "
           f"deviation ({ocp['status']})")
     print(results["verdict"]["text"])
+    robust = results.get("robustness")
+    if robust:
+        print(f"robust, {robust['samples']} sampled worlds per design: "
+              f"{robust['verdict']['text']}")
+        for name, why in robust["skipped"].items():
+            print(f"  not in the campaign: {name} ({why})")
     print(f"report: {out / 'report.html'} (and report.md, metrics.json, gains/)")
 
 
@@ -170,12 +179,93 @@ def compare(diff: dict[str, Any]) -> None:
         print("no differences")
 
 
-def bench_tune(result: dict[str, Any], plant: str) -> None:
-    """``bench tune``: the sweep against the point-by-point route."""
-    print(f"analogy sweep, {result['grid']} x {result['grid']} grid on {plant}: "
-          f"{result['seconds']:.3f} s median of {result['repeats']} "
-          f"({result['microseconds_per_point']:.1f} us per point)")
-    print(f"point by point (linearize + transfer function + fits): "
-          f"{result['baseline_microseconds_per_point']:.0f} us per point, "
-          f"{result['baseline_seconds_estimate']:.1f} s for the grid; "
-          f"ratio {result['speedup']:.0f}x")
+def campaign(report: dict[str, Any], out: Path) -> None:
+    """A campaign's summary per design: hit rate at exit and the main metrics' spread."""
+    print(f"campaign: {report['samples']} samples (seed {report['seed']}) per design on "
+          f"{report['executor']} ({report['workers']} workers), {report['seconds']:.1f} s, "
+          f"{_fmt(report['samples_per_s'], '.1f')} samples/s")
+    print(f"{'design':<18} {'P(exit ok)':>10} {'exit p50':>9} {'exit p95':>9} {'peak p50':>9} "
+          f"{'peak p95':>9} {'exc p95 [m]':>11} {'failed':>6}")
+    for name, d in report["designs"].items():
+        s = d["summary"]
+
+        def q(metric: str, key: str) -> Any:
+            return (s.get(metric) or {}).get(key)
+
+        print(f"{name:<18} {_fmt(d['p_exit_within_tol'], '10.3f')} "
+              f"{_fmt(q('exit_error_deg', 'p50'), '9.4f')} "
+              f"{_fmt(q('exit_error_deg', 'p95'), '9.4f')} "
+              f"{_fmt(q('peak_deviation_deg', 'p50'), '9.3f')} "
+              f"{_fmt(q('peak_deviation_deg', 'p95'), '9.3f')} "
+              f"{_fmt(q('peak_position_excursion_m', 'p95'), '11.4f')} {d['failed']:>6}")
+    print(f"exit tolerance {next(iter(report['designs'].values()))['exit_tol_deg']:g} deg; "
+          f"records: {out / 'campaign.jsonl'}, summary: {out / 'summary.json'}")
+
+
+def _value(value: Any) -> str:
+    return format(value, ".4g") if isinstance(value, float) else str(value)
+
+
+def sweep(report: dict[str, Any], out: Path) -> None:
+    """A sweep's Pareto front, what could not be flown, and where the table is."""
+    counts = report["counts"]
+    judged = (f"{report['samples']}-sample campaign (seed {report['campaign_seed']}) per point"
+              if report["samples"] else "nominal flight")
+    print(f"sweep: {len(report['points'])} points ({report['mode']}), {judged}, on "
+          f"{report['executor']} ({report['workers']} workers), {report['seconds']:.1f} s: "
+          + ", ".join(f"{n} {status}" for status, n in counts.items()))
+    keys = [p["key"] for p in report["params"]]
+    short = [k.rsplit(".", 1)[-1] for k in keys]
+    names = short if len(set(short)) == len(short) else keys
+    heads = {"exit_error_deg": "exit [deg]", "peak_deviation_deg": "peak [deg]",
+             "peak_position_excursion_m": "exc [m]", "recovery_time_s": "recovery [s]"}
+    cols = [(c, heads[c.removesuffix("_p95")] + (" p95" if c.endswith("_p95") else ""))
+            for c in report["objectives"]]
+    if report["samples"]:
+        cols.append(("p_exit_within_tol", "P(exit ok)"))
+    print(f"Pareto front, {len(report['pareto'])} of {counts['ok']} points flown "
+          "(every column minimised; n/a: not recovered, the worst):")
+    widths = [max(len(n), 10) for n in names] + [max(len(h), 10) for _, h in cols]
+    print(f"{'point':>5} " + " ".join(f"{h:>{w}}" for h, w in zip(
+        names + [h for _, h in cols], widths)))
+    rows = {r["index"]: r for r in report["points"]}
+    for index in report["pareto"]:
+        row = rows[index]
+        cells = [_value(row["values"][k]) for k in keys] + [
+            _fmt(row["metrics"][c], ".4g") for c, _ in cols]
+        print(f"{index:>5} " + " ".join(f"{c:>{w}}" for c, w in zip(cells, widths)))
+    lost = [r for r in report["points"] if r["error"]]
+    for row in lost[:5]:
+        print(f"point {row['index']} {row['status']}: {row['error']}")
+    if len(lost) > 5:
+        print(f"... and {len(lost) - 5} more (sweep.csv has every error)")
+    print(f"table: {out / 'sweep.csv'}, front: {out / 'pareto.csv'}, "
+          f"sweep: {out / 'sweep.json'}")
+
+
+def codegen(report: dict[str, Any]) -> None:
+    """``recoilctl codegen``: the files written."""
+    files = report["files"]
+    print(f"code: {files['h']}, {files['c']} ({report['kind']}, {report['precision']}, prefix "
+          f"{report['prefix']}_, at most {report['max_iterations']} iterations a step)")
+
+
+def exported(report: dict[str, Any], contents: dict[str, str]) -> None:
+    """``recoilctl export``: the parameter file itself (no ``--out``) or what was written."""
+    if not report["files"]:
+        sys.stdout.write(next(iter(contents.values())))
+        return
+    how = ("exact" if report["exact"]
+           else "mapped with a residual: " + json.dumps(report["residual"]))
+    print(f"{report['autopilot']}: {', '.join(report['files'])} "
+          f"({len(report['values'])} parameters, {how})")
+
+
+def imported(report: dict[str, Any], autopilot: str) -> None:
+    """``recoilctl import``: the cascade read back and its study settings."""
+    print(f"{report['file']}: {autopilot} cascade on {report['plant']} "
+          f"({'stable' if report['stable'] else 'UNSTABLE'} at trim; "
+          f"{len(report['ignored'])} other parameters ignored)")
+    for g in report["design"]["gains"]:
+        print(f"  {g['name']:<18} {g['value']:<12.6g} {g['unit']:<12} {g['multiplies']}")
+    print("as a study's baseline:\n" + report["study_controller"], end="")

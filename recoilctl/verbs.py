@@ -1,4 +1,5 @@
-"""The study verbs' results as JSON-ready data: ``linearize``, ``simulate``, ``tune``, ``design``.
+"""The study verbs' results as JSON-ready data: ``linearize``, ``simulate``, ``tune``, ``design``,
+``codegen``.
 
 Each function takes a :class:`~recoilctl.study.Study` and returns what the verb prints with
 ``--json`` (the keys are a public contract); :mod:`recoilctl.text` prints the same for people.
@@ -6,10 +7,12 @@ Each function takes a :class:`~recoilctl.study.Study` and returns what the verb 
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from recoilctl.build import (analogy_tuning, build_controller, build_judging, build_plant,
-                             build_scenario, launcher_direction)
+                             build_scenario, export_params, launcher_direction)
+from recoilctl.design.codegen import generate_code
 from recoilctl.design.stability import require_stable
 from recoilctl.linearize.analysis import analyse
 from recoilctl.linearize.linear_model import linearize
@@ -71,3 +74,18 @@ def design_report(study: Study) -> dict[str, Any]:
             [float(p.real), float(p.imag)]
             for p in linearize(model, op, controller=controller).poles()]
     return {"plant": model.name, "study": study.source, **table}
+
+
+def codegen_report(study: Study, out: Path, precision: str) -> dict[str, Any]:
+    """The study's design as a C99 module written to ``out/<kind>.{h,c}``."""
+    model = build_plant(study)
+    controller = build_controller(study, model, operating_point(model))
+    if controller is None:
+        raise StudyError("controller: missing section [controller] (or give --method)")
+    code = generate_code(controller, model, name=controller.kind,
+                         study_params=export_params(study), precision=precision)
+    files = code.write(out)
+    return {"kind": code.kind, "precision": code.precision, "prefix": code.prefix,
+            "files": {k: str(v) for k, v in files.items()},
+            "max_iterations": code.max_iterations, "stats": list(code.stats),
+            "meta": dict(code.meta)}

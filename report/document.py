@@ -14,22 +14,27 @@ from matplotlib.figure import Figure as MplFigure
 from recoilctl.report.analogy import tuning_blocks
 from recoilctl.report.blocks import Block, CsvFile, Figure, Heading, Table
 from recoilctl.report.canvas import png_bytes
+from recoilctl.report.feedforward import feedforward_blocks
 from recoilctl.report.format import MISSING
 from recoilctl.report.inputs import linear_blocks, study_blocks
 from recoilctl.report.jitter_figures import jitter_figure
 from recoilctl.report.pattern_figures import burst_figure
 from recoilctl.report.response_figures import attitude_figure, commands_figure, position_figure
+from recoilctl.report.robustness import robustness_blocks
+from recoilctl.report.robustness_figures import robustness_figure
 from recoilctl.report.scenarios import burst_blocks, jitter_blocks, time_blocks
 from recoilctl.report.summary import comparison_blocks, verdict_blocks
 from recoilctl.report.tuning_figures import tuning_figure
 
 Section = Callable[[Mapping[str, Any]], list[Block]]
-SECTIONS: tuple[Section, ...] = (verdict_blocks, comparison_blocks, time_blocks, jitter_blocks,
-                                 burst_blocks, study_blocks, linear_blocks, tuning_blocks)
+SECTIONS: tuple[Section, ...] = (verdict_blocks, comparison_blocks, robustness_blocks,
+                                 time_blocks, jitter_blocks, feedforward_blocks, burst_blocks,
+                                 study_blocks, linear_blocks, tuning_blocks)
 """The report's sections, in reading order."""
 FIGURES: dict[str, Callable[[Mapping[str, Any]], MplFigure]] = {
     "attitude": attitude_figure, "position": position_figure, "commands": commands_figure,
-    "jitter": jitter_figure, "burst": burst_figure, "tuning": tuning_figure}
+    "jitter": jitter_figure, "burst": burst_figure, "tuning": tuning_figure,
+    "robustness": robustness_figure}
 """Builder of each figure a :class:`~recoilctl.report.blocks.Figure` block may name."""
 
 
@@ -49,8 +54,8 @@ def report_blocks(results: Mapping[str, Any]) -> list[Block]:
 
 def render_figures(results: Mapping[str, Any]) -> dict[str, bytes]:
     """PNG bytes of every figure the report shows, by name, in reading order (``attitude``,
-    ``position``, ``commands``, ``jitter``, ``burst``, ``tuning``; only those the results can
-    fill)."""
+    ``position``, ``commands``, ``robustness``, ``jitter``, ``burst``, ``tuning``; only those
+    the results can fill)."""
     return {b.name: png_bytes(FIGURES[b.name](results))
             for b in report_blocks(results) if isinstance(b, Figure)}
 

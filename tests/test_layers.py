@@ -1,5 +1,5 @@
 """Imports run one way only: base -> ocp -> linearize -> design -> validate -> report -> study
--> build -> pipeline -> records/verbs -> benchmarks -> cli. The import graph is read from the
+-> build -> campaign -> pipeline -> records/verbs -> benchmarks -> cli. The import graph is read from the
 source (AST, every ``import`` including those inside functions) and any arrow against this
 order fails the build."""
 
@@ -14,18 +14,22 @@ FOLDERS = {"recoilctl": "recoilctl", "ocp": "recoilctl.ocp", "linearize": "recoi
            "design": "recoilctl.design", "validate": "recoilctl.validate",
            "report": "recoilctl.report", "benchmarks": "recoilctl.benchmarks"}
 LAYERS = (
-    ("base", ("recoilctl.version", "recoilctl.io", "recoilctl.interrupts")),
+    ("base", ("recoilctl.version", "recoilctl.io", "recoilctl.interrupts",
+              "recoilctl.executors")),
     ("ocp", ("recoilctl.ocp",)),
     ("linearize", ("recoilctl.linearize",)),
     ("design", ("recoilctl.design",)),
     ("validate", ("recoilctl.validate",)),
     ("report", ("recoilctl.report",)),
-    ("study", ("recoilctl.study",)),
+    ("study", ("recoilctl.distributions", "recoilctl.study")),
     ("build", ("recoilctl.build",)),
+    ("campaign", ("recoilctl.spreads", "recoilctl.campaign", "recoilctl.robustness",
+                  "recoilctl.pareto", "recoilctl.sweep_space", "recoilctl.sweep")),
     ("pipeline", ("recoilctl.pipeline",)),
-    ("records", ("recoilctl.records", "recoilctl.compare", "recoilctl.verbs")),
+    ("records", ("recoilctl.records", "recoilctl.compare", "recoilctl.verbs",
+                 "recoilctl.autopilot", "recoilctl.campaign_run", "recoilctl.sweep_run")),
     ("benchmarks", ("recoilctl.benchmarks",)),
-    ("cli", ("recoilctl.text", "recoilctl.cli", "recoilctl.launch", "recoilctl")),
+    ("cli", ("recoilctl.text", "recoilctl.commands", "recoilctl.cli", "recoilctl.launch", "recoilctl")),
 )
 """Layers in import order: a module may import from its own layer and those before it."""
 

@@ -118,16 +118,24 @@ class Evaluation:
 def evaluate(model: PlantModel, controller: Controller, scenario: Scenario, *,
              trim_u: np.ndarray, judging: Judging = Judging(),
              launcher_direction: tuple[float, float, float] | None = None) -> Evaluation:
-    """Simulate ``controller`` on ``model`` through ``scenario`` and compute every metric.
+    """Simulate ``controller`` on ``model`` through ``scenario`` and compute every metric."""
+    return judge(simulate(model, controller, scenario), trim_u=trim_u, judging=judging,
+                 launcher_direction=launcher_direction, stats=controller.stats())
+
+
+def judge(traj: Trajectory, *, trim_u: np.ndarray, judging: Judging = Judging(),
+          launcher_direction: tuple[float, float, float] | None = None,
+          stats: Mapping[str, Any] | None = None) -> Evaluation:
+    """Every metric of a simulated response (either simulator's).
 
     Every shot is judged over its window (:func:`~recoilctl.validate.metrics.shot_metrics`);
-    a scenario without shots is judged as a whole
+    a response without shots is judged as a whole
     (:func:`~recoilctl.validate.metrics.response_summary`).
     """
-    traj = simulate(model, controller, scenario)
+    stats = dict(stats or {})
     if not traj.shots:
-        return Evaluation(trajectory=traj, shots=(), burst=None,
-                          controller_stats=controller.stats(), summary=response_summary(
+        return Evaluation(trajectory=traj, shots=(), burst=None, controller_stats=stats,
+                          summary=response_summary(
                               traj, trim_u=trim_u, tol_deg=judging.tol_deg,
                               tol_rate_deg_s=judging.tol_rate_deg_s,
                               launcher_direction=launcher_direction))
@@ -139,4 +147,4 @@ def evaluate(model: PlantModel, controller: Controller, scenario: Scenario, *,
         burst = burst_statistics(rows, dispersion_deg=judging.dispersion_deg,
                                  target_distance=judging.target_distance, seed=judging.seed)
     return Evaluation(trajectory=traj, shots=rows, summary=summary(rows), burst=burst,
-                      controller_stats=controller.stats())
+                      controller_stats=stats)

@@ -20,6 +20,7 @@ from recoilctl.design.controller import Controller
 from recoilctl.design.gains import GainTable
 from recoilctl.design.kind import DesignFactory
 from recoilctl.design.stability import UnstableError, require_stable
+from recoilctl.executors import fork_map
 from recoilctl.interrupts import stop_if, watching
 from recoilctl.linearize.linear_model import linearize
 from recoilctl.ocp.model import PlantModel
@@ -193,8 +194,9 @@ def evaluate_design(model: PlantModel, op: OperatingPoint, factory: DesignFactor
     """
     kw = dict(trim_u=op.u, judging=judging, launcher_direction=launcher_direction)
 
-    def build(scenario: Scenario) -> Controller:
-        return factory(tuple(scenario.shots), scenario.trigger_jitter)
+    def build(scenario: Scenario) -> Controller:  # told when the shots are due to fire
+        return factory(tuple(t + scenario.trigger_latency for t in scenario.shots),
+                       scenario.trigger_jitter)
 
     with watching() as interrupted:
         result = DesignResult(kind=None, status="failed")
@@ -298,13 +300,40 @@ def validate_designs(model: PlantModel, op: OperatingPoint,
                      designs: Mapping[str, DesignFactory], scenarios: RunScenarios,
                      judging: Judging, *,
                      launcher_direction: tuple[float, float, float] | None = None,
-                     progress: Callable[[str], None] | None = None
+                     progress: Callable[[str], None] | None = None, workers: int = 1
                      ) -> dict[str, DesignResult]:
-    """Judge every design, in order; each result carries its single-shot trajectory."""
-    results = {}
-    for name, factory in designs.items():
+    """Judge every design; each result carries its single-shot trajectory.
+
+    With ``workers > 1`` the designs are judged in that many forked local processes
+    (:func:`recoilctl.executors.fork_map`; they are independent, so the results are the same
+    as in one process); ``progress`` is then told of each design as it finishes. The results
+    keep the order of ``designs``.
+    """
+    job = _Job(model, op, designs, scenarios, judging, launcher_direction)
+    done: dict[str, DesignResult] = {}
+    if workers <= 1:
+        for name in designs:
+            if progress:
+                progress(name)
+            done[name] = _judge(job, name)
+        return done
+    for name, result in fork_map(_judge, job, list(designs), workers=workers):
         if progress:
-            progress(name)
-        results[name] = evaluate_design(model, op, factory, scenarios, judging,
-                                        launcher_direction=launcher_direction)
-    return results
+            progress(f"{name} done ({len(done) + 1} of {len(designs)})")
+        done[name] = result
+    return {name: done[name] for name in designs}
+
+
+@dataclass(frozen=True)
+class _Job:
+    model: PlantModel
+    op: OperatingPoint
+    designs: Mapping[str, DesignFactory]
+    scenarios: RunScenarios
+    judging: Judging
+    launcher_direction: tuple[float, float, float] | None
+
+
+def _judge(job: _Job, name: str) -> DesignResult:
+    return evaluate_design(job.model, job.op, job.designs[name], job.scenarios, job.judging,
+                           launcher_direction=job.launcher_direction)

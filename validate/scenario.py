@@ -63,6 +63,9 @@ class Scenario:
     trigger_jitter : float
         Each pulse starts a seeded uniform random delay in ``[0, trigger_jitter]`` after its
         commanded time [s] (a servo-pulled trigger is late by a variable amount).
+    trigger_latency : float
+        A fixed delay of every pulse after its commanded time [s], before the jitter (the
+        dead time of the trigger's servo or solenoid).
     sensor_noise : Mapping[str, float]
         Standard deviation of additive Gaussian measurement noise by state name [state unit].
     sensor_delay : float
@@ -78,6 +81,7 @@ class Scenario:
     recoil_input: np.ndarray
     shots: tuple[float, ...] = ()
     trigger_jitter: float = 0.0
+    trigger_latency: float = 0.0
     sensor_noise: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
     sensor_delay: float = 0.0
     seed: int = 0
@@ -86,7 +90,7 @@ class Scenario:
         for name in ("t_end", "output_dt"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0 s (got {getattr(self, name)!r})")
-        for name in ("trigger_jitter", "sensor_delay"):
+        for name in ("trigger_jitter", "trigger_latency", "sensor_delay"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0 s (got {getattr(self, name)!r})")
         if any(not 0.0 <= t <= self.t_end for t in self.shots):
@@ -95,10 +99,11 @@ class Scenario:
             raise ValueError("shots need the launcher's recoil pulse")
 
     def shot_events(self) -> tuple[ShotEvent, ...]:
-        """The shots with their seeded trigger delays."""
+        """The shots with their trigger delays (the latency plus the seeded jitter)."""
         rng = np.random.default_rng([self.seed, 1])
         delays = rng.uniform(0.0, self.trigger_jitter, len(self.shots))
-        events = tuple(ShotEvent(i, t, t + float(dly), self.pulse.duration, self.pulse.impulse)
+        events = tuple(ShotEvent(i, t, t + self.trigger_latency + float(dly),
+                                 self.pulse.duration, self.pulse.impulse)
                        for i, (t, dly) in enumerate(zip(self.shots, delays)))
         for a, b in zip(events, events[1:]):
             if b.fired < a.end:

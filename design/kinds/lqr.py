@@ -6,6 +6,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from recoilctl.design.codegen.lqr import generate as codegen
 from recoilctl.design.controller import Controller, ControllerError
 from recoilctl.design.gains import GainTable
 from recoilctl.design.kind import (CandidateBase, DesignFactory, DesignKind, DesignSpec, Option,
@@ -90,4 +91,5 @@ def candidates(base: CandidateBase) -> dict[str, DesignFactory]:
 
 KIND = DesignKind(name="lqr", summary="linear-quadratic regulator about trim (discrete by "
                   "default, optional integral action)", build=build,
-                  rebuild=rebuild_state_feedback, options=OPTIONS, candidates=candidates)
+                  rebuild=rebuild_state_feedback, options=OPTIONS, candidates=candidates,
+                  codegen=codegen)

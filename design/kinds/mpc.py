@@ -6,15 +6,17 @@ the same MPC blind to them (``mpc-no-preview``), which isolates what the preview
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, Mapping
 
 import numpy as np
 
+from recoilctl.design.codegen.mpc import generate as codegen
 from recoilctl.design.controller import Controller, ControllerError
 from recoilctl.design.gains import ExportError, GainTable, gain_matrices
 from recoilctl.design.kind import (CandidateBase, DesignFactory, DesignKind, DesignSpec, Option,
-                                   parse_count, parse_flag)
-from recoilctl.design.mpc import MPCWeights, mpc
+                                   OptionError, number, parse_count, parse_flag)
+from recoilctl.design.mpc import MPCWeights, mpc, mpc_weights
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.mount import recoil_input
 from recoilctl.ocp.recoil import ANALYTIC_SHAPES, pulse
@@ -25,11 +27,52 @@ HORIZON = {"planar3dof": 60, "quad3d": 40}
 the motor lag and the pre-spin."""
 DEFAULT_HORIZON = 60
 
+MATRICES = ("Q", "R", "rate")
+"""The cost's weights by signal name (:class:`recoilctl.design.mpc.MPCWeights`)."""
+SCALARS = {"aim": "aim", "exit": "exit", "aim_before_s": "aim_before",
+           "aim_after_s": "aim_after"}
+"""The cost's scalars: study key (the gain table's name) -> :class:`MPCWeights` field."""
+
+
+def parse_weights(value: Any) -> dict[str, Any]:
+    """``{Q = {state = w}, R = {control = w}, rate = {control = w}, aim = w, exit = w,
+    aim_before_s = s, aim_after_s = s}``, each >= 0 (names are checked when the MPC is
+    built)."""
+    if not isinstance(value, dict):
+        raise OptionError(f"must be a table (got {type(value).__name__})")
+    out: dict[str, Any] = {}
+    for key, entry in value.items():
+        if key in MATRICES:
+            if not isinstance(entry, dict):
+                raise OptionError(f"must be a table (got {type(entry).__name__})", f".{key}")
+            out[key] = {k: number(v, f".{key}.{k}", minimum=0.0) for k, v in entry.items()}
+        elif key in SCALARS:
+            out[key] = number(entry, f".{key}", minimum=0.0)
+        else:
+            raise OptionError(f"unknown key (expected one of "
+                              f"{', '.join(MATRICES + tuple(SCALARS))})", f".{key}")
+    return out
+
+
+def weights_of(model: PlantModel, given: Mapping[str, Any]) -> MPCWeights:
+    """The default cost (:func:`recoilctl.design.mpc.mpc_weights`) with the entries ``given``
+    replaced, weight by weight: ``Q = {theta = 1e4}`` changes the pitch weight only."""
+    base = mpc_weights(model)
+    changes: dict[str, Any] = {k: {**getattr(base, k), **v} for k, v in given.items()
+                               if k in MATRICES}
+    changes.update({SCALARS[k]: v for k, v in given.items() if k in SCALARS})
+    return dataclasses.replace(base, **changes)
+
+
 OPTIONS = (
     Option("horizon", "samples", "prediction horizon; default 60 samples (40 on quad3d)",
            parse_count),
     Option("preview", "1", "plan through the scenario's known shots (default true)",
            parse_flag),
+    Option("weights", "1/unit^2", "the cost's entries replaced by name: {Q = {state = w}, "
+           "R = {control = w}, rate = {control = w}, aim = w, exit = w [1/rad^2], "
+           "aim_before_s = s, aim_after_s = s [s]}; default the aim-hold Bryson cost",
+           parse_weights),
 )
 
 
@@ -39,7 +82,8 @@ def horizon_of(model: PlantModel) -> int:
 
 
 def build(spec: DesignSpec) -> Controller:
-    """The preview MPC of ``spec``: its shots, pulse and jitter planned for."""
+    """The preview MPC of ``spec``: its shots, pulse and jitter planned for, its cost
+    :func:`weights_of` the study's ``weights``."""
     preview = spec.options.get("preview", True)
     if preview and spec.shots and spec.pulse is None:
         raise ControllerError("the preview MPC plans through the launcher's pulse; the study "
@@ -47,7 +91,8 @@ def build(spec: DesignSpec) -> Controller:
     return mpc(spec.model, spec.op, rate_hz=spec.rate_hz,
                horizon=spec.options.get("horizon", horizon_of(spec.model)), shots=spec.shots,
                pulse=spec.pulse, recoil_input=spec.recoil_input, preview=preview,
-               jitter=spec.jitter)
+               jitter=spec.jitter,
+               weights=weights_of(spec.model, spec.options.get("weights", {})))
 
 
 def rebuild(table: GainTable, model: PlantModel, op: OperatingPoint,
@@ -87,4 +132,5 @@ def candidates(base: CandidateBase) -> dict[str, DesignFactory]:
 
 KIND = DesignKind(name="mpc", summary="linear MPC with exact preview of the known recoil "
                   "pulses (condensed per-phase QPs, LQR fallback)", build=build,
-                  rebuild=rebuild, options=OPTIONS, candidates=candidates)
+                  rebuild=rebuild, options=OPTIONS, candidates=candidates,
+                  codegen=codegen)

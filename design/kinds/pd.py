@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
+from recoilctl.design.codegen.pd import generate as codegen
 from recoilctl.design.controller import Controller
 from recoilctl.design.gains import GainTable
 from recoilctl.design.kind import DesignKind, DesignSpec
@@ -28,4 +29,4 @@ def rebuild(table: GainTable, model: PlantModel, op: OperatingPoint,
 
 KIND = DesignKind(name="pd", summary="the thesis's quadcopter PD attitude law "
                   "(Eq. 2.61-2.64) with a height PD", build=build, rebuild=rebuild,
-                  gains=GAIN_NAMES, plants=("quad3d",))
+                  gains=GAIN_NAMES, plants=("quad3d",), codegen=codegen)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
+from recoilctl.design.codegen.pid import generate as codegen
 from recoilctl.design.controller import Controller, ControllerError
 from recoilctl.design.gains import GainTable
 from recoilctl.design.kind import CandidateBase, DesignFactory, DesignKind, DesignSpec
@@ -79,4 +80,4 @@ def candidates(base: CandidateBase) -> dict[str, DesignFactory]:
 KIND = DesignKind(
     name="pid", summary="the thesis's planar PID on theta, x and y (Table 5.6)",
     build=build, rebuild=rebuild, gains=GAIN_NAMES, presets=tuple(PRESETS), plants=PLANTS,
-    candidates=candidates)
+    candidates=candidates, codegen=codegen)

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from recoilctl.design.codegen.place import generate as codegen
 from recoilctl.design.controller import Controller
 from recoilctl.design.kind import (CandidateBase, DesignFactory, DesignKind, DesignSpec, Option,
                                    OptionError, number)
@@ -73,4 +74,4 @@ def candidates(base: CandidateBase) -> dict[str, DesignFactory]:
 
 KIND = DesignKind(name="place", summary="pole placement about trim (discrete by default)",
                   build=build, rebuild=rebuild_state_feedback, options=OPTIONS,
-                  candidates=candidates)
+                  candidates=candidates, codegen=codegen)

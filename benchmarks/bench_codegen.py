@@ -1,0 +1,455 @@
+"""Benchmark of the generated C MPC against the Python MPC and the embedded QP solvers.
+
+Each problem (:mod:`recoilctl.benchmarks.mpc_problems`: planar N = 60, quad3d N = 40, 200 Hz)
+goes through one shot in closed loop on the nonlinear model with the Python MPC
+(:func:`recoilctl.design.mpc.mpc`), its step timed as in ``bench mpc``. Then:
+
+* **generated C** (float64, ``-O2``): the module is replayed in C over the loop's recorded
+  states (the same commands, checked), :data:`C_REPEATS` times from ``init``, every step timed
+  with ``CLOCK_MONOTONIC``; each step's time is its median over the repetitions (the OS's
+  interruptions filtered out), and ``raw_max_us`` is the slowest single call of all;
+* **the QP solvers**, on the MPC's own per-phase QPs exactly where the loop solved one (the
+  samples whose unconstrained minimiser left the input box), warm-started as in the loop:
+  :mod:`recoilctl.design.box_qp` from the previous sample's active set moved one sample on;
+  DAQP (``daqp.Model`` per phase, set up once, the same shifted active set as ``sense``); PIQP
+  (dense, per phase) and Clarabel (per phase), interior-point methods without a warm start.
+  Each solve's time is its median over :data:`SOLVE_REPEATS` calls;
+* the **static memory** of each module (``size`` of its object file) in float64 and float32.
+
+The targets of issue 11 are printed with the measured values and their ratios.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import scipy.sparse as sp
+
+from recoilctl.benchmarks.mpc_problems import Problem, problems
+from recoilctl.benchmarks.timing import TimedController, step_time_statistics
+from recoilctl.design.box_qp import solve_box_qp
+from recoilctl.design.codegen import (STRICT_FLAGS, Library, compile_object, replay_source,
+                                      static_memory, trigger_time)
+from recoilctl.design.codegen.compiled import _run, compiler
+from recoilctl.design.codegen.mpc import generate
+from recoilctl.design.mpc import mpc
+from recoilctl.design.mpc_controller import _FEASIBILITY_TOL, MPCController
+from recoilctl.validate.evaluate import evaluate
+from recoilctl.validate.scenario import Scenario
+
+STEPS, QUICK_STEPS = 200, 24
+"""Closed-loop samples of the full and quick runs; the shot is commanded half-way."""
+PYTHON_REPEATS = 3
+"""Closed-loop runs of the Python MPC (each step's time is its median over them)."""
+C_REPEATS, QUICK_C_REPEATS = 300, 5
+"""Replays of the generated C over the loop."""
+SOLVE_REPEATS = 5
+"""Calls per QP and solver (each solve's time is their median)."""
+TARGETS = ({"problem": "planar3dof-lag", "what": "c_median_us", "at_most": 10.0},
+           {"problem": "planar3dof-lag", "what": "c_max_us", "at_most": 60.0},
+           {"problem": "quad3d-lag", "what": "c_median_us", "at_most": 20.0},
+           {"problem": "quad3d-lag", "what": "c_max_us", "at_most": 120.0},
+           {"problem": "planar3dof-lag", "what": "static_kb_float32", "at_most": 256.0})
+"""Issue 11's targets (this machine): the generated step in float64 [us], the planar
+module's static memory in float32 [KB]."""
+YARDSTICKS = ("lmpc/DAQP (published): ~11 us median, ~120 us worst at N = 50, 4-state "
+              "pendulum",
+              "TinyMPC (published): ~60-80 us per ADMM iteration, 12 states, Teensy 4.1 "
+              "(600 MHz Cortex-M7)")
+DAQP_UPPER, DAQP_LOWER = 1, 3
+"""DAQP ``sense`` of a bound active at its upper / lower value (ACTIVE, ACTIVE | LOWER)."""
+
+
+def _median_ns(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
+    out, times = None, []
+    for _ in range(repeats):
+        start = time.perf_counter_ns()
+        out = fn()
+        times.append(time.perf_counter_ns() - start)
+    return float(np.median(times)), out
+
+
+def _stats_us(ns: list[float]) -> dict[str, float]:
+    us = np.asarray(ns, dtype=float) / 1e3
+    if not len(us):
+        return {"solves": 0}
+    return {"solves": len(us), "median_us": float(np.median(us)),
+            "p99_us": float(np.percentile(us, 99)), "max_us": float(us.max())}
+
+
+def _qp_steps(ctrl: MPCController, xs: np.ndarray, zs: np.ndarray, ts: np.ndarray
+              ) -> list[dict[str, Any]]:
+    """The loop's constrained samples: phase, linear term, bounds, the warm start the loop
+    used and the loop's own minimiser (the controller's logic, replayed)."""
+    data = ctrl.solver_data()
+    out, active = [], None
+    for x, z, t in zip(xs, zs, ts):
+        ph = data.phases[ctrl.phase(t)]
+        n = ph.n_inputs
+        s = np.concatenate([x - data.x_trim, (z - data.u_trim) / data.scale_u])
+        cand = ph.law[0] @ s + ph.law[1]
+        lb, ub = ph.l_c[:n], ph.u_c[:n]
+        if np.all(cand >= lb - _FEASIBILITY_TOL) and np.all(cand <= ub + _FEASIBILITY_TOL):
+            active = None
+            continue
+        upper, lower = ((cand > ub, cand < lb) if active is None
+                        else (active[0][data.shift], active[1][data.shift]))
+        q = ph.q_s @ s + ph.q_c
+        res = solve_box_qp(ph.hess, ph.hess_inv, q, lb, ub, upper=upper, lower=lower,
+                           max_iter=data.active_set_iterations)
+        active = (res.upper, res.lower) if res.u is not None else None
+        out.append({"phase": ctrl.phase(t), "q": q, "lb": lb, "ub": ub, "upper": upper,
+                    "lower": lower, "u": res.u, "iterations": res.iterations})
+    return out
+
+
+def _solvers(ctrl: MPCController, steps: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Each solver's times, iterations and agreement with the loop on ``steps``."""
+    data = ctrl.solver_data()
+    cap = data.active_set_iterations
+    results: dict[str, dict[str, Any]] = {}
+
+    def record(name: str, ns: float, u: np.ndarray | None, iterations: int | None,
+               ref: np.ndarray) -> None:
+        row = results.setdefault(name, {"ns": [], "iterations": [], "err": 0.0})
+        row["ns"].append(ns)
+        if iterations is not None:
+            row["iterations"].append(iterations)
+        err = np.inf if u is None else float(np.max(np.abs(u - ref)))
+        row["err"] = max(row["err"], err)
+
+    for st in steps:
+        ph = data.phases[st["phase"]]
+        ns, res = _median_ns(lambda: solve_box_qp(
+            ph.hess, ph.hess_inv, st["q"], st["lb"], st["ub"], upper=st["upper"],
+            lower=st["lower"], max_iter=cap), SOLVE_REPEATS)
+        record("box_qp", ns, res.u, res.iterations, st["u"])
+    try:
+        import daqp
+    except ImportError:
+        daqp = None
+    if daqp is not None:
+        models: dict[int, Any] = {}
+        for st in steps:
+            n = len(st["q"])
+            if st["phase"] not in models:
+                model = daqp.Model()
+                model.setup(data.phases[st["phase"]].hess, st["q"], np.zeros((0, n)), st["ub"],
+                            st["lb"], np.zeros(n, dtype=np.int32))
+                models[st["phase"]] = model
+            model = models[st["phase"]]
+            sense = np.where(st["upper"], DAQP_UPPER, np.where(st["lower"], DAQP_LOWER, 0)
+                             ).astype(np.int32)
+
+            def solve_daqp() -> tuple:
+                model.update(f=st["q"], sense=sense)
+                return model.solve()
+            ns, (x, _, flag, info) = _median_ns(solve_daqp, SOLVE_REPEATS)
+            record("daqp", ns, x if flag > 0 else None, int(info["iterations"]), st["u"])
+    try:
+        import piqp
+    except ImportError:
+        piqp = None
+    if piqp is not None:
+        solvers: dict[int, Any] = {}
+        for st in steps:
+            if st["phase"] not in solvers:
+                solver = piqp.DenseSolver()
+                solver.settings.eps_abs = solver.settings.eps_rel = 1e-9
+                solver.setup(data.phases[st["phase"]].hess, st["q"], x_l=st["lb"],
+                             x_u=st["ub"])
+                solvers[st["phase"]] = solver
+            solver = solvers[st["phase"]]
+
+            def solve_piqp() -> Any:
+                solver.update(c=st["q"])
+                return solver.solve()
+            ns, status = _median_ns(solve_piqp, SOLVE_REPEATS)
+            ok = status == piqp.PIQP_SOLVED
+            record("piqp", ns, solver.result.x.copy() if ok else None,
+                   int(solver.result.info.iter), st["u"])
+    try:
+        import clarabel
+    except ImportError:
+        clarabel = None
+    if clarabel is not None:
+        for st in steps:
+            n = len(st["q"])
+            a = sp.vstack([sp.eye(n), -sp.eye(n)]).tocsc()
+            b = np.concatenate([st["ub"], -st["lb"]])
+            settings = clarabel.DefaultSettings()
+            settings.verbose = False
+            settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-9
+            p_mat = sp.csc_matrix(np.triu(data.phases[st["phase"]].hess))
+
+            def solve_clarabel() -> Any:
+                solver = clarabel.DefaultSolver(p_mat, st["q"], a, b,
+                                                [clarabel.NonnegativeConeT(2 * n)], settings)
+                return solver.solve()
+            ns, sol = _median_ns(solve_clarabel, SOLVE_REPEATS)
+            ok = str(sol.status) == "Solved"
+            record("clarabel", ns, np.asarray(sol.x) if ok else None, int(sol.iterations),
+                   st["u"])
+    out = {}
+    for name, row in results.items():
+        it = np.asarray(row["iterations"], dtype=float)
+        out[name] = {**_stats_us(row["ns"]),
+                     "iterations_median": float(np.median(it)) if len(it) else None,
+                     "iterations_max": int(it.max()) if len(it) else None,
+                     "max_abs_diff": row["err"]}
+    return out
+
+
+def _c_module(problem: Problem, ctrl: MPCController, workdir: Path
+              ) -> tuple[Library, dict[str, dict[str, int]], Any]:
+    """The float64 module linked with the replay harness, and both precisions' sizes."""
+    sizes = {}
+    code64 = None
+    for precision in ("float32", "float64"):
+        code = generate(ctrl, problem.model, name=f"mpc_{precision}", prefix="mpc",
+                        precision=precision, study_params={"plant": problem.model.name})
+        obj = compile_object(code, workdir / precision, flags=(*STRICT_FLAGS, "-fPIC"))
+        sizes[precision] = static_memory(obj)
+        if precision == "float64":
+            code64 = code
+            harness = workdir / precision / "replay.c"
+            harness.write_text(replay_source(code), encoding="utf-8")
+            lib = workdir / precision / "libmpc.so"
+            _run([compiler(), *STRICT_FLAGS, "-fPIC", "-shared", "-o", str(lib), str(obj),
+                  str(harness), "-lm"])
+    return Library(code64, lib), sizes, code64
+
+
+def run(*, quick: bool = False, steps: int | None = None) -> dict[str, Any]:
+    """Time the generated C MPC, the Python MPC and the QP solvers (module docstring).
+
+    Parameters
+    ----------
+    quick : bool
+        Short horizons and few repetitions: checks the machinery, times nothing of interest.
+    steps : int, optional
+        Closed-loop samples (default :data:`STEPS`, quick :data:`QUICK_STEPS`).
+
+    Returns
+    -------
+    dict
+        ``cases``: per problem ``problem``, ``nx``, ``nu``, ``horizon``, ``phases``,
+        ``c_step`` and ``python_step`` (``median_us``, ``p99_us``, ``max_us``, ``mean_us``,
+        ``shot_median_us``, ``max_at_s``; the C one also ``raw_max_us``), ``solvers``
+        (``box_qp``, ``daqp``, ``piqp``, ``clarabel`` where installed: ``solves``,
+        ``median_us``, ``p99_us``, ``max_us``, ``iterations_median``, ``iterations_max``,
+        ``max_abs_diff`` from the loop's minimiser), ``ratios`` (Python and DAQP over the
+        generated C), ``static_memory`` (``float64``, ``float32``: ``text``, ``data``,
+        ``bss``, ``total`` [bytes]), ``agreement`` (largest difference of the C commands from
+        the Python loop's, relative to the largest command) and ``c_counters``. ``targets``: each target with
+        its value, ratio, whether met and, if not, why. ``solver_choice``: which QP solver the
+        Python MPC keeps and why. ``yardsticks``, ``timing``, ``environment``.
+    """
+    n_steps = steps if steps is not None else (QUICK_STEPS if quick else STEPS)
+    if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 2:
+        raise ValueError(f"steps must be an integer >= 2 (got {steps!r})")
+    c_repeats = QUICK_C_REPEATS if quick else C_REPEATS
+    py_repeats = 1 if quick else PYTHON_REPEATS
+    cases = []
+    with tempfile.TemporaryDirectory(prefix="recoilctl-bench-codegen-") as tmp:
+        for problem in problems(quick=quick):
+            dt = 1.0 / problem.rate_hz
+            shot = round((n_steps // 2) * dt, 12)
+            scenario = Scenario(t_end=n_steps * dt, output_dt=min(dt, 0.001), x0=problem.op.x,
+                                pulse=problem.pulse, recoil_input=problem.recoil_input,
+                                shots=(shot,))
+            ctrl = mpc(problem.model, problem.op, rate_hz=problem.rate_hz,
+                       horizon=problem.horizon, shots=(shot,), pulse=problem.pulse,
+                       recoil_input=problem.recoil_input)
+            timed = TimedController(ctrl)
+            record: list[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = []
+            inner_step = ctrl.step
+
+            def logged(t: float, x: np.ndarray, z: np.ndarray) -> tuple:
+                u, z2 = inner_step(t, x, z)
+                record.append((t, x.copy(), z.copy(), u.copy()))
+                return u, z2
+            runs = []
+            for i in range(py_repeats):
+                record.clear()
+                ctrl.step = logged if i == 0 else inner_step
+                evaluate(problem.model, timed, scenario, trim_u=problem.op.u,
+                         launcher_direction=problem.launcher_direction)
+                runs.append(timed.times_ns)
+                if i == 0:
+                    log = list(record)
+            ctrl.step = inner_step
+            py_ns = np.median(np.asarray(runs, dtype=float), axis=0)
+            ts = np.array([r[0] for r in log])
+            xs = np.array([r[1] for r in log])
+            zs = np.array([r[2] for r in log])
+            us_py = np.array([r[3] for r in log])
+            shot_mask = np.array([ctrl.phase(t) != 0 for t in ts])
+
+            workdir = Path(tmp) / problem.name
+            lib, sizes, code = _c_module(problem, ctrl, workdir)
+            trel = np.array([trigger_time(code, (shot,), t, rate_hz=problem.rate_hz)
+                             for t in ts])
+            xs_c = np.ascontiguousarray(xs, dtype=np.float64)
+            ts_c = np.ascontiguousarray(trel, dtype=np.float64)
+            us_c = np.zeros((len(ts), problem.model.nu))
+            ns = np.zeros((c_repeats, len(ts)))
+            lib.replay(len(ts), lib.pointer(xs_c), lib.pointer(ts_c), c_repeats,
+                       lib.pointer(us_c), ns.ctypes.data_as(lib.replay.argtypes[-1]))
+            agreement = float(np.max(np.abs(us_c - us_py)) / np.max(np.abs(us_py)))
+            c_ns = np.median(ns, axis=0)
+            c_stats = step_time_statistics(c_ns, rate_hz=problem.rate_hz, shot=shot_mask)
+            c_stats["raw_max_us"] = float(ns.max() / 1e3)
+            py_stats = step_time_statistics(py_ns, rate_hz=problem.rate_hz, shot=shot_mask)
+            solvers = _solvers(ctrl, _qp_steps(ctrl, xs, zs, ts))
+            constrained = [k for k, (x, z, t) in enumerate(zip(xs, zs, ts))
+                           if _constrained(ctrl, x, z, t)]
+            c_solve = _stats_us(list(c_ns[constrained]))
+            ratios = {"python_over_c_median": py_stats["median_us"] / c_stats["median_us"],
+                      "python_over_c_p99": py_stats["p99_us"] / c_stats["p99_us"],
+                      "python_over_c_max": py_stats["max_us"] / c_stats["max_us"]}
+            if "daqp" in solvers and c_solve["solves"]:
+                ratios["daqp_solve_over_c_step_median"] = (solvers["daqp"]["median_us"]
+                                                           / c_solve["median_us"])
+            cases.append({
+                "problem": problem.name, "nx": problem.model.nx, "nu": problem.model.nu,
+                "horizon": problem.horizon, "rate_hz": problem.rate_hz, "steps": len(ts),
+                "phases": code.meta["phases"], "inputs": code.meta["inputs"],
+                "c_step": c_stats, "c_constrained_steps": c_solve, "python_step": py_stats,
+                "solvers": solvers, "ratios": ratios, "static_memory": sizes,
+                "agreement": {"max_rel_diff": agreement, "steps": len(ts)},
+                "c_repeats": c_repeats, "python_repeats": py_repeats})
+    return {"cases": cases, "targets": _targets(cases), "solver_choice": _choice(cases),
+            "yardsticks": list(YARDSTICKS), "quick": quick,
+            "timing": (f"generated C: each step's median over {c_repeats} replays of the "
+                       "closed loop's states, CLOCK_MONOTONIC around the step call; Python: "
+                       f"whole Controller.step, median over {py_repeats} closed-loop runs; "
+                       f"solvers: each QP's median over {SOLVE_REPEATS} calls, warm-started "
+                       "as in the loop"),
+            "environment": {"cpu_count": os.cpu_count(), "compiler": compiler(),
+                            "flags": " ".join(STRICT_FLAGS),
+                            "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS")}}
+
+
+def _constrained(ctrl: MPCController, x: np.ndarray, z: np.ndarray, t: float) -> bool:
+    data = ctrl.solver_data()
+    ph = data.phases[ctrl.phase(t)]
+    n = ph.n_inputs
+    cand = ph.law[0] @ np.concatenate([x - data.x_trim, (z - data.u_trim) / data.scale_u]) \
+        + ph.law[1]
+    return not (np.all(cand >= ph.l_c[:n] - _FEASIBILITY_TOL)
+                and np.all(cand <= ph.u_c[:n] + _FEASIBILITY_TOL))
+
+
+def _why(target: dict[str, Any], case: dict[str, Any]) -> str:
+    if target["what"] == "static_kb_float32":
+        nv, ns, nph = case["inputs"], case["nx"] + case["nu"], case["phases"]
+        per = nv * ns + nv + nv * (nv + 1) // 2
+        return (f"{nph} precomputed phases x ({nv}x{ns} law + {nv} offset + {nv * (nv + 1) // 2}"
+                f" packed H^-1) = {nph * per} reals: a phase per sample offset of the shot, "
+                "each with its own weights, so no two phases share a factorisation")
+    return ("the slowest step is the shot window's active-set solve (Cholesky of the active "
+            "block of H^-1, warm-started); see c_step.shot_median_us and the OS noise in "
+            "raw_max_us")
+
+
+def _targets(cases: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Each target with the measured value, its ratio to the target and whether it is met."""
+    by = {c["problem"]: c for c in cases}
+    out = []
+    for target in TARGETS:
+        case = by.get(target["problem"])
+        if case is None:
+            continue
+        value = {"c_median_us": case["c_step"]["median_us"],
+                 "c_max_us": case["c_step"]["max_us"],
+                 "static_kb_float32": case["static_memory"]["float32"]["total"] / 1024.0,
+                 }[target["what"]]
+        row = {"problem": target["problem"], "what": target["what"],
+               "target": f"<= {target['at_most']:g}", "value": value,
+               "ratio": value / target["at_most"], "met": value <= target["at_most"]}
+        if not row["met"]:
+            row["why"] = _why(target, case)
+        out.append(row)
+    for case in cases:
+        out.append({"problem": case["problem"], "what": "static_kb_float32 (reported)",
+                    "target": "-", "value": case["static_memory"]["float32"]["total"] / 1024.0,
+                    "ratio": None, "met": None})
+    return out
+
+
+def _choice(cases: list[dict[str, Any]]) -> dict[str, Any]:
+    """Whether DAQP is as fast as the project's box QP on every problem (issue 11, item 3)."""
+    rows = {}
+    for case in cases:
+        s = case["solvers"]
+        if "daqp" in s and s["box_qp"]["solves"]:
+            rows[case["problem"]] = {"box_qp_median_us": s["box_qp"]["median_us"],
+                                     "daqp_median_us": s["daqp"]["median_us"],
+                                     "box_qp_max_us": s["box_qp"]["max_us"],
+                                     "daqp_max_us": s["daqp"]["max_us"]}
+    faster = bool(rows) and all(r["daqp_median_us"] <= r["box_qp_median_us"]
+                                and r["daqp_max_us"] <= r["box_qp_max_us"]
+                                for r in rows.values())
+    return {"per_problem": rows, "daqp_as_fast": faster,
+            "python_mpc_solver": "daqp" if faster else "box_qp",
+            "reason": ("DAQP measured as fast or faster on every problem" if faster else
+                       "DAQP is not as fast as box_qp on every problem (median and max); the "
+                       "Python MPC keeps design/box_qp.py" if rows else
+                       "DAQP not installed or no constrained step: box_qp kept")}
+
+
+def format_table(result: dict[str, Any]) -> str:
+    """:func:`run`'s result as plain text: step times [us], solver times [us], memory,
+    targets."""
+    lines = [f"{'problem':<16}{'step':<22}{'median':>9}{'shot med':>10}{'p99':>9}{'max':>9}"
+             f"{'raw max':>9}"]
+    lines.append("-" * len(lines[0]))
+    for c in result["cases"]:
+        for label, st in (("generated C float64", c["c_step"]), ("Python MPC", c["python_step"])):
+            raw = f"{st['raw_max_us']:>9.1f}" if "raw_max_us" in st else f"{'-':>9}"
+            lines.append(f"{c['problem']:<16}{label:<22}{st['median_us']:>9.2f}"
+                         f"{st['shot_median_us']:>10.2f}{st['p99_us']:>9.2f}{st['max_us']:>9.2f}"
+                         f"{raw}")
+    lines += ["", f"{'problem':<16}{'QP solver (constrained)':<26}{'solves':>7}{'median':>9}"
+                  f"{'p99':>9}{'max':>9}{'iter med':>9}{'iter max':>9}{'max |dU|':>10}"]
+    for c in result["cases"]:
+        rows = [("generated C step", {**c["c_constrained_steps"], "iterations_median": None,
+                                      "iterations_max": None,
+                                      "max_abs_diff": None})]
+        rows += [(k, v) for k, v in c["solvers"].items()]
+        for label, st in rows:
+            if not st.get("solves"):
+                continue
+            im = "-" if st.get("iterations_median") is None else f"{st['iterations_median']:g}"
+            ix = "-" if st.get("iterations_max") is None else f"{st['iterations_max']}"
+            dd = "-" if st.get("max_abs_diff") is None else f"{st['max_abs_diff']:.1e}"
+            lines.append(f"{c['problem']:<16}{label:<26}{st['solves']:>7}{st['median_us']:>9.2f}"
+                         f"{st['p99_us']:>9.2f}{st['max_us']:>9.2f}{im:>9}{ix:>9}{dd:>10}")
+    lines += ["", "ratios and memory:"]
+    for c in result["cases"]:
+        ratios = ", ".join(f"{k} {v:.1f}x" for k, v in c["ratios"].items())
+        mem = ", ".join(f"{k} {v['total'] / 1024:.0f} KB (text {v['text'] / 1024:.0f}, data "
+                        f"{v['data'] / 1024:.0f}, bss {v['bss'] / 1024:.0f})"
+                        for k, v in c["static_memory"].items())
+        lines += [f"  {c['problem']}: N = {c['horizon']}, {c['phases']} phases; {ratios}",
+                  f"    static memory: {mem}",
+                  f"    C vs Python commands: largest relative difference "
+                  f"{c['agreement']['max_rel_diff']:.1e} over {c['agreement']['steps']} steps"]
+    choice = result["solver_choice"]
+    lines += ["", f"solver choice: {choice['python_mpc_solver']} ({choice['reason']})",
+              "yardsticks: " + "; ".join(result["yardsticks"]),
+              f"timing: {result['timing']}", "", "targets:"]
+    for t in result["targets"]:
+        mark = "-" if t["met"] is None else ("met" if t["met"] else "NOT met")
+        ratio = "" if t["ratio"] is None else f"  ({t['ratio']:.2f}x the target)"
+        lines.append(f"  {t['problem']:<16}{t['what']:<30}{t['target']:>9}{t['value']:>11.2f}"
+                     f"  {mark}{ratio}")
+        if t.get("why"):
+            lines.append(f"      why: {t['why']}")
+    return "\n".join(lines)

@@ -1,0 +1,396 @@
+"""C for the preview MPC (:mod:`recoilctl.design.mpc`): the per-phase condensed QPs as
+``static const`` data, the shot's phase table, the dense active-set solve, the LQR fallback.
+
+A step does what :meth:`recoilctl.design.mpc_controller.MPCController.step` does:
+
+1. the phase from the time relative to the trigger (below);
+2. the phase's unconstrained minimiser :math:`U^\\star = M s + m`,
+   :math:`s = (x - x^*, (u_{k-1} - u^*) / s_u)`; if it is inside the box
+   (:math:`10^{-9}` slack) its first move is the command;
+3. else the box QP by the primal-dual active-set method of :mod:`recoilctl.design.box_qp`
+   (Hintermüller, Ito & Kunisch), warm-started from the previous sample's active set moved one
+   sample on and, if that has not converged after ``MAX_ITERATIONS`` iterations (the method
+   can cycle), once more from :math:`U^\\star`'s violated bounds, each iteration solved in the active
+   space: :math:`(H^{-1})_{AA}\\,\\mu = U^\\star_A - b_A` by Cholesky,
+   :math:`U = U^\\star - (H^{-1})_{:A}\\,\\mu`, :math:`\\lambda_A = \\mu`;
+4. when neither start has converged after ``MAX_ITERATIONS`` iterations, the LQR fallback
+   :math:`u = \\mathrm{clip}(u^* - K (x - x^*))`, counted in ``fallbacks``.
+
+Where Python would hand a capped solve to its primal active-set method and then to OSQP, the
+C module applies the fallback at once: the two agree whenever the cap is not reached.
+
+**The time input.** The module carries the phases of *one* commanded shot, the trigger
+``SHOT_DELAY_S`` after a sample instant; ``t_since_trigger_or_negative`` is :math:`t - t_f`
+for the trigger :math:`t_f` whose window holds the sample, i.e.
+:math:`-\\mathrm{LOOKAHEAD\\_S} \\le t - t_f \\le \\mathrm{HOLD\\_S}` (negative: the trigger is
+still ahead, by minus that much), and ``NO_SHOT`` (or any value outside the window) when no
+trigger is that close. The phase is the sample offset
+:math:`p = \\mathrm{round}(-(t - t_f + \\mathrm{SHOT\\_DELAY\\_S})\\,f_s)`, exactly the Python
+controller's. Bursts work shot by shot as long as no two windows overlap (triggers at least
+``LOOKAHEAD_S + HOLD_S`` plus one sample apart); a design whose shots share a horizon is
+refused.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+
+from recoilctl.design.codegen.cwrite import (CodegenError, Emitter, GeneratedCode, check_names,
+                                             clip_function, comment_block, common_functions,
+                                             header_text, limits)
+from recoilctl.design.controller import Controller
+from recoilctl.design.mpc_controller import _FEASIBILITY_TOL, MPCController, MPCSolverData
+
+NO_SHOT = -1.0e9
+"""``t_since_trigger_or_negative`` that says no trigger is in view [s]."""
+STATS = ("steps", "qp_solves", "fallbacks", "iterations", "iterations_max", "phase")
+"""Counters of an MPC module: steps, active-set solves, LQR fallbacks, iterations of the last
+step and the most of any step, the last step's phase."""
+
+
+def offsets(data: MPCSolverData) -> dict[int, int]:
+    """Phase index of each sample offset ``p`` (commanded interval minus current sample)
+    with the shot in view.
+
+    Raises
+    ------
+    CodegenError
+        When two shots share a horizon or the shots sit at different offsets into their
+        sample intervals.
+    """
+    table: dict[int, int] = {}
+    for index, key in enumerate(data.phase_keys):
+        if not key:
+            continue
+        if len(key) > 1:
+            raise CodegenError("two shots share the MPC's horizon; the C module previews one "
+                               "shot at a time (space the triggers further apart)")
+        (p, profile), = key
+        if profile != 0:
+            raise CodegenError("the shots are commanded at different times into their "
+                               "samples; the C module holds one shot profile")
+        table[p] = index
+    return table
+
+
+def _check(data: MPCSolverData, n_v: int, nu: int) -> tuple[np.ndarray, np.ndarray]:
+    """The box (shared by every phase), after checking the controller is the dense kind."""
+    for ph in data.phases:
+        if not ph.dense or len(ph.rows):
+            raise CodegenError("only the condensed MPC without state constraints has a C "
+                               "generator (the others solve with OSQP)")
+    lb, ub = data.phases[0].l_c[:n_v], data.phases[0].u_c[:n_v]
+    if any(not (np.array_equal(ph.l_c[:n_v], lb) and np.array_equal(ph.u_c[:n_v], ub))
+           for ph in data.phases):
+        raise CodegenError("the MPC's phases have different input bounds")
+    expected = np.concatenate([np.arange(nu, n_v), np.arange(n_v - nu, n_v)])
+    if not np.array_equal(data.shift, expected):
+        raise CodegenError("unexpected warm-start shift of the MPC")
+    return lb, ub
+
+
+def _packed(hinv: np.ndarray) -> np.ndarray:
+    """:math:`H^{-1}` packed by rows of its lower triangle (the upper one's values)."""
+    rows, cols = np.tril_indices(hinv.shape[0])
+    return hinv[cols, rows]
+
+
+def _box_qp(em: Emitter, nv: int) -> str:
+    """The active-set solver over the module's workspace (module docstring, step 3)."""
+    p, r = em.prefix, em.real
+    return f"""/* H^-1 (i, j) of a phase, packed by rows of the lower triangle. */
+#define HINV_AT(h, i, j) ((i) >= (j) ? (h)[(i) * ((i) + 1) / 2 + (j)] \\
+                                     : (h)[(j) * ((j) + 1) / 2 + (i)])
+
+/* Box QP min 1/2 U'HU + q'U, lb <= U <= ub, from the guess (upper, lower) of active bounds,
+ * U* = -H^-1 q given. Returns 1 with the minimiser in ws.u and the final active set in
+ * (upper, lower), or 0 after max_iter iterations (or a non-positive pivot). */
+static int {p}_box_qp(const {r} *hinv, const {r} *ustar, unsigned char *upper,
+                      unsigned char *lower, int max_iter, unsigned long *iterations)
+{{
+    int it, i, j, a, b, na;
+    for (it = 1; it <= max_iter; ++it) {{
+        int same = 1;
+        na = 0;
+        for (i = 0; i < {nv}; ++i) {{
+            ws.u[i] = ustar[i];
+            ws.lam[i] = 0;
+            if (upper[i] || lower[i]) ws.idx[na++] = i;
+        }}
+        if (na > 0) {{
+            /* (H^-1)_AA mu = U*_A - b_A by Cholesky (packed lower triangle). */
+            for (a = 0; a < na; ++a) {{
+                const int ia = ws.idx[a];
+                ws.rhs[a] = ustar[ia] - (upper[ia] ? UB[ia] : LB[ia]);
+                for (b = 0; b <= a; ++b) ws.chol[a * (a + 1) / 2 + b] =
+                    HINV_AT(hinv, ia, ws.idx[b]);
+            }}
+            for (a = 0; a < na; ++a) {{
+                {r} d = ws.chol[a * (a + 1) / 2 + a];
+                for (b = 0; b < a; ++b) d -= ws.chol[a * (a + 1) / 2 + b]
+                    * ws.chol[a * (a + 1) / 2 + b];
+                if (!(d > 0)) {{
+                    *iterations = (unsigned long)it;
+                    return 0;
+                }}
+                d = {p.upper()}_SQRT(d);
+                ws.chol[a * (a + 1) / 2 + a] = d;
+                for (j = a + 1; j < na; ++j) {{
+                    {r} v = ws.chol[j * (j + 1) / 2 + a];
+                    for (b = 0; b < a; ++b) v -= ws.chol[j * (j + 1) / 2 + b]
+                        * ws.chol[a * (a + 1) / 2 + b];
+                    ws.chol[j * (j + 1) / 2 + a] = v / d;
+                }}
+            }}
+            for (a = 0; a < na; ++a) {{
+                {r} v = ws.rhs[a];
+                for (b = 0; b < a; ++b) v -= ws.chol[a * (a + 1) / 2 + b] * ws.rhs[b];
+                ws.rhs[a] = v / ws.chol[a * (a + 1) / 2 + a];
+            }}
+            for (a = na - 1; a >= 0; --a) {{
+                {r} v = ws.rhs[a];
+                for (b = a + 1; b < na; ++b) v -= ws.chol[b * (b + 1) / 2 + a] * ws.rhs[b];
+                ws.rhs[a] = v / ws.chol[a * (a + 1) / 2 + a];
+            }}
+            /* U = U* - (H^-1)_:A mu, U_A = b_A, lambda_A = mu. */
+            for (i = 0; i < {nv}; ++i) {{
+                {r} v = 0;
+                for (a = 0; a < na; ++a) v += HINV_AT(hinv, i, ws.idx[a]) * ws.rhs[a];
+                ws.u[i] = ustar[i] - v;
+            }}
+            for (a = 0; a < na; ++a) {{
+                const int ia = ws.idx[a];
+                ws.u[ia] = upper[ia] ? UB[ia] : LB[ia];
+                ws.lam[ia] = ws.rhs[a];
+            }}
+        }}
+        for (i = 0; i < {nv}; ++i) {{
+            const unsigned char up = ws.lam[i] + (ws.u[i] - UB[i]) > 0;
+            const unsigned char lo = ws.lam[i] + (ws.u[i] - LB[i]) < 0;
+            if (up != upper[i] || lo != lower[i]) same = 0;
+            ws.up[i] = up;
+            ws.lo[i] = lo;
+        }}
+        if (same) {{
+            *iterations = (unsigned long)it;
+            return 1;
+        }}
+        for (i = 0; i < {nv}; ++i) {{
+            upper[i] = ws.up[i];
+            lower[i] = ws.lo[i];
+        }}
+    }}
+    *iterations = (unsigned long)max_iter;
+    return 0;
+}}
+"""
+
+
+def generate(controller: Controller, model: Any, *, name: str, prefix: str,
+             precision: str = "float64", study_params: Mapping[str, Any],
+             max_iterations: int | None = None) -> GeneratedCode:
+    """The C module of an :class:`~recoilctl.design.mpc_controller.MPCController` (module
+    docstring).
+
+    Parameters
+    ----------
+    max_iterations : int, optional
+        Cap of the active-set iterations per step; default the controller's own.
+
+    Raises
+    ------
+    CodegenError
+        For another controller, an MPC with state constraints or the sparse formulation,
+        shots that share a horizon or sit at different offsets into their samples, or bad
+        names.
+    """
+    check_names(name, prefix, precision)
+    if not isinstance(controller, MPCController):
+        raise CodegenError(f"the mpc generator takes an MPCController, not "
+                           f"{type(controller).__name__}")
+    data = controller.solver_data()
+    cap = data.active_set_iterations if max_iterations is None else int(max_iterations)
+    if cap < 0:
+        raise CodegenError(f"max_iterations must be >= 0 (got {max_iterations!r})")
+    em = Emitter(prefix, precision)
+    p, P, r, n = prefix, prefix.upper(), em.real, em.num
+    nx, nu = model.nx, model.nu
+    nv = data.phases[0].n_inputs
+    ns, nph, horizon = nx + nu, len(data.phases), nv // nu
+    lb, ub = _check(data, nv, nu)
+    table = offsets(data)
+    delay = data.shot_delays[0] if table else 0.0
+    dt = 1.0 / controller.rate_hz
+    p_min, p_max = (min(table), max(table)) if table else (0, -1)
+    lookahead, hold = (p_max * dt + delay, -p_min * dt - delay) if table else (0.0, 0.0)
+
+    law_m = np.stack([ph.law[0] for ph in data.phases])
+    law_c = np.stack([ph.law[1] for ph in data.phases])
+    hinv = np.stack([_packed(ph.hess_inv) for ph in data.phases])
+    parts = [limits(em, model),
+             em.table("X_TRIM", data.x_trim, "trim state x* [state units]"),
+             em.table("U_TRIM", data.u_trim, "trim command u* [control units]"),
+             em.table("SCALE_U", data.scale_u, "input scale s_u: the QP's inputs are "
+                      "(u - u*) / s_u [control units]"),
+             em.table("LB", lb, "the box on the scaled inputs U = (u_0 .. u_N-1)"),
+             em.table("UB", ub),
+             em.table("K_FB", data.fallback, "LQR fallback gain K [control unit / state "
+                      "unit], u = clip(u* - K (x - x*), CMD_LO, CMD_HI)"),
+             em.table("CMD_LO", data.u_lb, "the MPC's command bounds [control units]"),
+             em.table("CMD_HI", data.u_ub)]
+    if table:
+        index = [table.get(k, 0) for k in range(p_min, p_max + 1)]
+        parts.append(em.ints("PHASE_BY_OFFSET", index, "short",
+                             f"phase of each sample offset p = {p_min} .. {p_max} (samples "
+                             "from now to the trigger's interval)"))
+    parts += [em.table("LAW_M", law_m, "per phase: unconstrained minimiser U* = M s + m, "
+                       "s = (x - x*, (u_prev - u*) / s_u)"),
+              em.table("LAW_C", law_c, "per phase: m"),
+              em.table("HINV", hinv, "per phase: H^-1 packed by rows of its lower triangle")]
+
+    if table:
+        phase_fn = (f"static int {p}_phase({r} t_rel)\n{{\n"
+                    f"    const {r} v = -(t_rel + {P}_SHOT_DELAY_S) * {n(controller.rate_hz)};\n"
+                    f"    long k;\n"
+                    f"    if (!(v > {n(p_min - 0.5)} && v < {n(p_max + 0.5)})) return 0;\n"
+                    f"    k = v < 0 ? -(long)(-v + {n(0.5)}) : (long)(v + {n(0.5)});\n"
+                    f"    return PHASE_BY_OFFSET[k - ({p_min})];\n}}\n")
+    else:
+        phase_fn = (f"static int {p}_phase({r} t_rel)\n{{\n    (void)t_rel;\n"
+                    "    return 0;  /* no shot previewed: one phase */\n}\n")
+    sqrt = "sqrt" if precision == "float64" else "sqrtf"
+    workspace = (f"/* Workspace of the active-set solve (not reentrant: one step at a time). */\n"
+                 f"static struct {{\n    {r} sv[{ns}];\n    {r} cand[{nv}];\n"
+                 f"    {r} u[{nv}];\n    {r} lam[{nv}];\n    {r} rhs[{nv}];\n"
+                 f"    {r} chol[{nv * (nv + 1) // 2}];\n    int idx[{nv}];\n"
+                 f"    unsigned char up[{nv}];\n    unsigned char lo[{nv}];\n}} ws;\n")
+    step = f"""int {p}_step({p}_state *s, const {r} x[{P}_NX], {r} t_since_trigger_or_negative,
+    {r} u[{P}_NU])
+{{
+    const int ph = {p}_phase(t_since_trigger_or_negative);
+    const {r} *m = &LAW_M[ph][0][0];
+    int i, j, inside = 1, fell = 0;
+    {r} cmd[{nu}];
+    for (i = 0; i < {nx}; ++i) ws.sv[i] = x[i] - X_TRIM[i];
+    for (i = 0; i < {nu}; ++i) ws.sv[{nx} + i] = (s->z[i] - U_TRIM[i]) / SCALE_U[i];
+    for (i = 0; i < {nv}; ++i) {{
+        {r} v = 0;
+        for (j = 0; j < {ns}; ++j) v += m[i * {ns} + j] * ws.sv[j];
+        ws.cand[i] = v + LAW_C[ph][i];
+        if (!(ws.cand[i] >= LB[i] - {n(_FEASIBILITY_TOL)}
+              && ws.cand[i] <= UB[i] + {n(_FEASIBILITY_TOL)})) inside = 0;
+    }}
+    s->steps += 1;
+    s->phase = (unsigned long)ph;
+    s->iterations = 0;
+    if (inside) {{
+        s->warm = 0;
+        for (i = 0; i < {nu}; ++i) cmd[i] = U_TRIM[i] + SCALE_U[i] * ws.cand[i];
+    }} else if ({P}_MAX_ITERATIONS > 0) {{
+        int solved = 0;
+        unsigned long more = 0;
+        if (s->warm) {{
+            /* the previous active set, one sample on (the last sample's repeated) */
+            for (i = 0; i < {nv - nu}; ++i) {{
+                s->upper[i] = s->upper[i + {nu}];
+                s->lower[i] = s->lower[i + {nu}];
+            }}
+            solved = {p}_box_qp(HINV[ph], ws.cand, s->upper, s->lower, {P}_MAX_ITERATIONS,
+                                &s->iterations);
+        }}
+        if (!solved) {{
+            /* cold: the bounds U* violates (the method can cycle from a warm guess) */
+            for (i = 0; i < {nv}; ++i) {{
+                s->upper[i] = ws.cand[i] > UB[i];
+                s->lower[i] = ws.cand[i] < LB[i];
+            }}
+            solved = {p}_box_qp(HINV[ph], ws.cand, s->upper, s->lower, {P}_MAX_ITERATIONS,
+                                &more);
+            s->iterations += more;
+        }}
+        s->qp_solves += 1;
+        if (solved) {{
+            s->warm = 1;
+            for (i = 0; i < {nu}; ++i) cmd[i] = U_TRIM[i] + SCALE_U[i] * ws.u[i];
+        }} else {{
+            s->warm = 0;
+            fell = 1;
+        }}
+        if (s->iterations > s->iterations_max) s->iterations_max = s->iterations;
+    }} else {{
+        fell = 1;
+    }}
+    if (fell) {{
+        s->fallbacks += 1;
+        for (i = 0; i < {nu}; ++i) {{
+            {r} v = 0;
+            for (j = 0; j < {nx}; ++j) v += K_FB[i][j] * ws.sv[j];
+            cmd[i] = {p}_clip(U_TRIM[i] - v, CMD_LO[i], CMD_HI[i]);
+        }}
+    }}
+    for (i = 0; i < {nu}; ++i) {{
+        s->z[i] = cmd[i];
+        u[i] = {p}_clip(cmd[i], U_MIN[i], U_MAX[i]);
+    }}
+    return fell;
+}}
+"""
+    init = (f"void {p}_init({p}_state *s)\n{{\n    int i;\n"
+            f"    for (i = 0; i < {nu}; ++i) s->z[i] = U_TRIM[i];\n"
+            f"    for (i = 0; i < {nv}; ++i) {{\n        s->upper[i] = 0;\n"
+            f"        s->lower[i] = 0;\n    }}\n    s->warm = 0;\n"
+            + "".join(f"    s->{c} = 0;\n" for c in STATS) + "}\n")
+    flops = nv ** 3 // 6 + 2 * nv * nv + 4 * nv
+    doc = ["Preview MPC with exact recoil preview (recoilctl.design.mpc), as C99: per-phase",
+           f"condensed QPs over N = {horizon} samples ({nv} scaled inputs), {nph} phases,",
+           "each with its unconstrained law U* = M s + m and H^-1; a step picks the phase,",
+           "takes U*'s first move when U* is inside the input box, else solves the box QP by",
+           "the primal-dual active-set method warm-started from the last sample's active set,",
+           "and applies the LQR fallback (counted) when that has not converged.",
+           "",
+           "t_since_trigger_or_negative [s]: t - t_trigger for the commanded trigger whose",
+           f"window holds this sample, -LOOKAHEAD_S = {-lookahead!r} <= t - t_trigger <= "
+           f"HOLD_S = {hold!r}",
+           "(negative while the trigger is ahead); NO_SHOT (or any value outside the window)",
+           "when no trigger is that close. The trigger is commanded SHOT_DELAY_S after a",
+           "sample instant. Triggers closer than LOOKAHEAD_S + HOLD_S + one sample would",
+           "share a horizon, which this module does not preview.",
+           "",
+           f"Worst case: 2 x MAX_ITERATIONS = {2 * cap} active-set iterations a step (warm",
+           "start, then once cold if the warm one has not converged), each one",
+           f"Cholesky of at most {nv} x {nv} and two products (< {flops} flops), then the",
+           "fallback; the unconstrained step is one product of",
+           f"{nv} x {ns}. Memory: static const data only, a static workspace (not",
+           "reentrant: one step at a time), the caller's state; no malloc; libm: sqrt."]
+    comment = comment_block(controller, model, study_params=study_params,
+                            title=f"{name}: preview MPC as C99", body=doc)
+    fields = [f"{r} z[{nu}];  /* previous command u_(k-1) [control units] */",
+              f"unsigned char upper[{nv}];  /* warm start: bounds active at the last QP */",
+              f"unsigned char lower[{nv}];",
+              "int warm;  /* whether upper/lower hold the last active set */",
+              *(f"unsigned long {c};" for c in STATS)]
+    macros = [("NO_SHOT", n(NO_SHOT), "t_since_trigger_or_negative when no trigger is in view"),
+              ("LOOKAHEAD_S", n(lookahead), "how long before its trigger a shot comes into "
+               "view [s]"),
+              ("HOLD_S", n(hold), "how long after its trigger a shot stays in view [s]"),
+              ("SHOT_DELAY_S", n(delay), "commanded trigger time after its sample instant [s]"),
+              ("MAX_ITERATIONS", str(cap), "active-set iterations per start (warm, then cold) "
+               "before the fallback"),
+              ("HORIZON", str(horizon), "prediction horizon [samples]"),
+              ("N_PHASES", str(nph), "precomputed QPs"),
+              ("SQRT", sqrt, "the one libm function used")]
+    header = header_text(em, name=name, comment=comment, nx=nx, nu=nu, nz=nu,
+                         rate_hz=controller.rate_hz, state_fields=fields, stats=STATS,
+                         macros=macros)
+    source = "\n".join([
+        f"/* {name}.c: see {name}.h. */", f'#include "{name}.h"', "#include <math.h>", "",
+        *parts, "", workspace, clip_function(em), phase_fn, _box_qp(em, nv), init, step,
+        common_functions(em, nz=nu, stats=STATS)])
+    meta = {"p_min": p_min, "p_max": p_max, "shot_delay_s": delay, "lookahead_s": lookahead,
+            "hold_s": hold, "no_shot": NO_SHOT, "phases": nph, "horizon": horizon,
+            "inputs": nv, "previews": bool(table)}
+    return GeneratedCode(name=name, prefix=prefix, kind=controller.kind, precision=precision,
+                         header=header, source=source, stats=STATS, max_iterations=2 * cap,
+                         meta=meta)

@@ -1,0 +1,428 @@
+"""Monte Carlo campaigns: every design, built once on the nominal study, flown in many true
+worlds drawn from the field's spreads.
+
+A :class:`Plan` holds what a worker needs and nothing it cannot pickle: the plant's
+parameters, each design as its gain table (rebuilt in the worker exactly as a flight
+controller loads it, :func:`recoilctl.design.rebuild.rebuild`), the nominal scenario, the
+distributions and the seed. A task runs one design over a batch of sample indices
+(:func:`run_task`): it draws each sample's world (:mod:`recoilctl.distributions`), trims the
+true plants together (:func:`recoilctl.ocp.trim.trim_variants`), simulates them with the batch
+simulator (:mod:`recoilctl.validate.batch`) and judges them with the metrics of
+``metrics.json``. A sample that cannot be flown (its drawn plant has no equilibrium, its
+simulation fails) is recorded with its draw and the error; the campaign goes on.
+
+Records are appended to a JSON-lines file as tasks finish (:func:`run`): an interrupted
+campaign keeps what finished, and ``resume`` runs only what is missing, so that the summary
+(:func:`summary`) equals an uninterrupted run's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
+
+import numpy as np
+
+from recoilctl.build import (build_judging, build_plant, build_scenario, design_candidates,
+                             export_params, launcher_direction, select)
+from recoilctl.design.gains import GainTable
+from recoilctl.design.rebuild import rebuild
+from recoilctl.distributions import Distribution, draw, scenario_seed
+from recoilctl.interrupts import stop_if, watching
+from recoilctl.ocp.mount import recoil_input
+from recoilctl.ocp.params import ParameterError, flatten, validate
+from recoilctl.ocp.plants import PLANTS
+from recoilctl.ocp.trim import OperatingPoint, TrimError, operating_point, trim_variants
+from recoilctl.spreads import default_spreads
+from recoilctl.study import Study, StudyError
+from recoilctl.validate.batch import BatchError, World, simulate_batch
+from recoilctl.validate.evaluate import Judging, judge
+from recoilctl.validate.scenario import Scenario
+
+BATCH = 50
+"""Samples per task: large enough to amortise a task's setup, small enough to share out."""
+EXIT_TOL_DEG = 0.05
+"""Exit error the campaign's ``p_exit_within_tol`` counts as a hit [deg]."""
+METRICS = ("exit_error_deg", "peak_deviation_deg", "recovery_time_s", "recovery_time_inner_s",
+           "peak_position_excursion_m", "final_position_excursion_m", "saturation_time_s")
+"""The metrics a campaign summarises (``metrics.json``'s names); control effort too."""
+QUANTILES = {"p05": 5, "p50": 50, "p95": 95}
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Everything a campaign's tasks need, picklable (module docstring).
+
+    Parameters
+    ----------
+    plant : str
+        Plant model name.
+    params : object
+        The nominal plant's parameter dataclass.
+    op : OperatingPoint
+        Its trim.
+    designs : Mapping[str, GainTable]
+        Every design to fly, by name, as built on the nominal study.
+    study_params : dict
+        What the gain tables record of their study (the launcher, for the MPC's rebuild).
+    scenario : Scenario
+        The nominal scenario (each world draws its own from it).
+    judging : Judging
+        How shots are judged.
+    direction : tuple of float or None
+        Body direction of fire of a three-axis plant.
+    distributions : Mapping[str, Distribution]
+        What each sample draws, by study key.
+    nominal : Mapping[str, float]
+        The study's own value of every drawn key.
+    seed : int
+        The campaign's seed.
+    """
+
+    plant: str
+    params: Any
+    op: OperatingPoint
+    designs: Mapping[str, GainTable]
+    study_params: dict[str, Any]
+    scenario: Scenario
+    judging: Judging
+    direction: tuple[float, float, float] | None
+    distributions: Mapping[str, Distribution]
+    nominal: Mapping[str, float]
+    seed: int
+
+
+def distributions_of(study: Study) -> dict[str, Distribution]:
+    """The study's spreads: the defaults (unless ``defaults = false``), then its own."""
+    spec = study.campaign
+    out: dict[str, Distribution] = {}
+    if spec.defaults:
+        model = build_plant(study)
+        out = default_spreads(
+            study.plant.model, tuple(f.name for f in dataclasses.fields(study.plant.params)),
+            model.state_names(), armed=study.launcher is not None,
+            launcher_offset="offset" in PLANTS[study.plant.model].launcher_keys)
+    out.update(spec.draws)
+    return out
+
+
+def _nominal(study: Study, scenario: Scenario, key: str) -> float:
+    section, _, rest = key.partition(".")
+    if section == "plant":
+        return float(getattr(study.plant.params, rest.partition(".")[2]))
+    if section == "launcher":
+        return float(study.launcher.pulse.impulse if rest == "impulse" else
+                     study.launcher.pulse.duration if rest == "duration" else
+                     study.launcher.offset)
+    table, _, name = rest.partition(".")
+    if table == "sensor_noise":
+        return float(scenario.sensor_noise.get(name, 0.0))
+    if table == "initial":
+        return float(study.scenario.initial.get(name, 0.0))
+    return float(getattr(scenario, table))
+
+
+def plan(study: Study, *, designs: Sequence[str] | None = None) -> Plan:
+    """Build every design once on the nominal study and gather what the tasks need.
+
+    The candidates are the main job's (:func:`recoilctl.build.design_candidates`), without the
+    analogy-tuned PID and its thesis presets (they need the tuning; give the study's own PID
+    those gains to fly them).
+
+    Raises
+    ------
+    StudyError
+        For an unknown design name, or a study without shots.
+    """
+    model = build_plant(study)
+    op = operating_point(model)
+    scenario = _scenario(study, model, op)
+    candidates = select(design_candidates(study, model, op, tuned=None), tuple(designs)
+                        if designs else None)
+    due = tuple(t + scenario.trigger_latency for t in scenario.shots)
+    return plan_of(study, {name: factory(due, scenario.trigger_jitter).gain_table()
+                           for name, factory in candidates.items()}, op=op, scenario=scenario)
+
+
+def plan_of(study: Study, tables: Mapping[str, GainTable], *, op: OperatingPoint | None = None,
+            scenario: Scenario | None = None) -> Plan:
+    """The campaign of designs already built on the nominal study, as their gain tables
+    (the main job's ``run --campaign`` flies the designs it validated)."""
+    if op is None or scenario is None:
+        model = build_plant(study)
+        op = operating_point(model)
+        scenario = _scenario(study, model, op)
+    dists = distributions_of(study)
+    return Plan(plant=study.plant.model, params=study.plant.params, op=op, designs=dict(tables),
+                study_params=export_params(study),
+                scenario=dataclasses.replace(scenario, sensor_noise=dict(scenario.sensor_noise)),
+                judging=build_judging(study), direction=launcher_direction(study),
+                distributions=dists,
+                nominal={k: _nominal(study, scenario, k) for k in dists}, seed=study.campaign.seed)
+
+
+def _scenario(study: Study, model: Any, op: OperatingPoint) -> Scenario:
+    scenario = build_scenario(study, model, op)
+    if not scenario.shots:
+        raise StudyError("scenario.shots: a campaign flies through shots; give at least one "
+                         "(and a [launcher])")
+    return scenario
+
+
+def model_of(plan: Plan) -> Any:
+    """The nominal plant model of ``plan`` (built once per process)."""
+    return _model(plan.plant, plan.params)
+
+
+@lru_cache(maxsize=4)
+def _model(plant: str, params: Any) -> Any:
+    return PLANTS[plant].build(params)
+
+
+_REBUILT: dict[tuple[str, str], Any] = {}
+"""The design a worker process last rebuilt (its tasks of one design reuse it)."""
+
+
+def _controller(plan: Plan, name: str) -> Any:
+    """The design rebuilt from its gain table, once per worker process and design."""
+    key = (name, json.dumps(plan.designs[name].as_dict(), sort_keys=True, default=str))
+    if key not in _REBUILT:
+        _REBUILT.clear()
+        _REBUILT[key] = rebuild(plan.designs[name], _model(plan.plant, plan.params), plan.op,
+                                study_params=plan.study_params)
+    return _REBUILT[key]
+
+
+def _world(plan: Plan, model: Any, drawn: Mapping[str, float], sample: int
+           ) -> tuple[Any, Scenario]:
+    """A sample's true parameters and scenario (its start is set once it is trimmed)."""
+    entry = PLANTS[plan.plant]
+    changes = {k.split(".")[2]: v for k, v in drawn.items() if k.startswith("plant.params.")}
+    sc, pulse = plan.scenario, plan.scenario.pulse
+    offset = drawn.get("launcher.offset", plan.study_params["launcher"]["offset"]
+                       if plan.study_params["launcher"] else 0.0)
+    if "launcher.offset" in drawn and "offset" in entry.launcher_params:
+        changes[entry.launcher_params["offset"]] = offset
+    params = dataclasses.replace(plan.params, **changes)
+    validate(params)
+    if pulse is not None:
+        pulse = pulse.scaled(impulse=drawn.get("launcher.impulse", pulse.impulse),
+                             duration=drawn.get("launcher.duration", pulse.duration))
+    noise = dict(sc.sensor_noise)
+    noise.update({k.split(".")[2]: abs(v) for k, v in drawn.items()
+                  if k.startswith("scenario.sensor_noise.")})
+    scenario = dataclasses.replace(
+        sc, pulse=pulse, sensor_noise=noise, seed=scenario_seed(plan.seed, sample),
+        recoil_input=recoil_input(model, offset=offset) if pulse is not None
+        else sc.recoil_input,
+        trigger_jitter=max(drawn.get("scenario.trigger_jitter", sc.trigger_jitter), 0.0),
+        trigger_latency=max(drawn.get("scenario.trigger_latency", sc.trigger_latency), 0.0))
+    return params, scenario
+
+
+def run_task(plan: Plan, design: str, samples: Sequence[int]) -> list[dict[str, Any]]:
+    """One design over the samples ``samples``: a record per sample (module docstring)."""
+    model = _model(plan.plant, plan.params)
+    controller = _controller(plan, design)
+    records: dict[int, dict[str, Any]] = {}
+    pending: list[tuple[int, dict[str, float], Any, Scenario]] = []
+    for i in samples:
+        drawn = draw(plan.distributions, plan.nominal, seed=plan.seed, sample=i)
+        records[i] = {"design": design, "sample": i, "draw": drawn}
+        try:
+            params, scenario = _world(plan, model, drawn, i)
+            pending.append((i, drawn, params, scenario))
+        except ParameterError as err:
+            records[i]["error"] = f"ParameterError: {err}"
+    if pending:
+        try:
+            xs, _ = trim_variants(model, plan.op, np.stack([flatten(w[2])[1] for w in pending]))
+            ok = [(w, x) for w, x in zip(pending, xs)]
+        except TrimError:  # one of them has no equilibrium: trim them one by one
+            ok = []
+            for w in pending:
+                try:
+                    ok.append((w, trim_variants(model, plan.op, flatten(w[2])[1][None])[0][0]))
+                except TrimError as err:
+                    records[w[0]]["error"] = f"TrimError: {err}"
+        worlds = [World(p=flatten(w[2])[1], scenario=dataclasses.replace(
+            w[3], x0=_start(model, plan, x, w[1]))) for w, x in ok]
+        try:
+            trajectories = simulate_batch(model, controller, worlds) if worlds else []
+        except (BatchError, RuntimeError, ValueError) as err:
+            for w, _ in ok:
+                records[w[0]]["error"] = f"{type(err).__name__}: {err}"
+            trajectories = []
+        for (w, _), traj in zip(ok, trajectories):
+            ev = judge(traj, trim_u=plan.op.u, judging=plan.judging,
+                       launcher_direction=plan.direction)
+            head = ev.metrics().headline()
+            head.pop("controller")
+            records[w[0]]["metrics"] = head
+    return [records[i] for i in samples]
+
+
+def _start(model: Any, plan: Plan, trim_x: np.ndarray, drawn: Mapping[str, float]
+           ) -> np.ndarray:
+    """The true plant's trim, offset as the nominal scenario starts from its trim, with the
+    drawn initial states."""
+    x0 = trim_x + (np.asarray(plan.scenario.x0) - np.asarray(plan.op.x))
+    for key, value in drawn.items():
+        if key.startswith("scenario.initial."):
+            x0[model.state_index(key.split(".")[2])] = value
+    return x0
+
+
+def read_records(path: Path) -> list[dict[str, Any]]:
+    """The records a campaign file holds: the last of each design and sample (a batch flown
+    again on resume supersedes its partial records); a line cut short is dropped."""
+    if not path.exists():
+        return []
+    out: dict[tuple[str, int], dict[str, Any]] = {}
+    for line in path.read_text(encoding="utf-8").splitlines():
+        try:
+            record = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        out[(record["design"], record["sample"])] = record
+    return list(out.values())
+
+
+def _append(handle: Any, records: Iterable[dict[str, Any]]) -> None:
+    for rec in records:
+        handle.write(json.dumps(rec, allow_nan=False) + "\n")
+    handle.flush()
+    os.fsync(handle.fileno())
+
+
+def batches(plan: Plan, samples: int) -> list[tuple[str, list[int]]]:
+    """The campaign's tasks: each design over fixed batches of :data:`BATCH` sample indices,
+    the same on every executor (so a sample's result never depends on where it ran)."""
+    return [(name, list(range(start, min(start + BATCH, samples))))
+            for name in plan.designs for start in range(0, samples, BATCH)]
+
+
+def fly_tasks(plan: Plan, tasks: Sequence[tuple[str, list[int]]], pool: Executor, *,
+              progress: Callable[[int], None] | None = None) -> Iterator[list[dict[str, Any]]]:
+    """Each task's records, as tasks finish (a task that raises gives its samples' errors).
+
+    Raises
+    ------
+    KeyboardInterrupt
+        When interrupted; the tasks not started are cancelled.
+    """
+    with watching() as interrupted:
+        futures: dict[Future, tuple[str, list[int]]] = {
+            pool.submit(run_task, plan, name, idx): (name, idx) for name, idx in tasks}
+        try:
+            while futures:
+                finished, _ = wait(futures, return_when=FIRST_COMPLETED, timeout=0.5)
+                stop_if(interrupted)
+                for future in finished:
+                    name, idx = futures.pop(future)
+                    try:
+                        records = future.result()
+                    except Exception as err:  # noqa: BLE001 -- a failed task's samples
+                        records = [{"design": name, "sample": i, "draw": draw(
+                            plan.distributions, plan.nominal, seed=plan.seed, sample=i),
+                            "error": f"{type(err).__name__}: {err}"} for i in idx]
+                    yield records
+                    if progress:
+                        progress(len(records))
+        finally:
+            for future in futures:
+                future.cancel()
+
+
+def _ordered(plan: Plan, records: Iterable[dict[str, Any]], samples: int
+             ) -> list[dict[str, Any]]:
+    order = list(plan.designs)
+    return sorted((r for r in records if r["design"] in plan.designs and r["sample"] < samples),
+                  key=lambda r: (order.index(r["design"]), r["sample"]))
+
+
+def fly(plan: Plan, *, samples: int, pool: Executor,
+        progress: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
+    """The whole campaign in memory: every record, sorted by design and sample."""
+    return _ordered(plan, (r for records in fly_tasks(plan, batches(plan, samples), pool,
+                                                      progress=progress) for r in records),
+                    samples)
+
+
+def run(plan: Plan, path: Path, *, samples: int, pool: Executor, resume: bool = False,
+        progress: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
+    """Run (or with ``resume`` complete) the campaign into the JSON-lines file ``path``.
+
+    Returns every record, sorted by design and sample.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        When interrupted; what finished is in the file.
+    """
+    done = read_records(path) if resume else []
+    have = {(r["design"], r["sample"]) for r in done}
+    # A batch an interrupt left incomplete is flown again whole, so every sample keeps its batch.
+    todo = [(name, idx) for name, idx in batches(plan, samples)
+            if not all((name, i) in have for i in idx)]
+    again = {(name, i) for name, idx in todo for i in idx}
+    done = [r for r in done if (r["design"], r["sample"]) not in again]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a" if resume else "w", encoding="utf-8") as handle:
+        for records in fly_tasks(plan, todo, pool, progress=progress):
+            _append(handle, records)
+            done.extend(records)
+    return _ordered(plan, done, samples)
+
+
+def _statistics(values: list[float]) -> dict[str, float] | None:
+    if not values:
+        return None
+    v = np.asarray(values, dtype=float)
+    out = {"mean": float(v.mean()), "std": float(v.std()),
+           **{k: float(np.percentile(v, q)) for k, q in QUANTILES.items()},
+           "max": float(v.max()), "n": len(v)}
+    return out
+
+
+def summary(records: Sequence[dict[str, Any]], *, designs: Sequence[str],
+            exit_tol_deg: float = EXIT_TOL_DEG) -> dict[str, Any]:
+    """Per design each metric's ``mean, std, p05, p50, p95, max`` (and ``n``, the samples
+    that have it: an unrecovered sample has no recovery time), ``p_exit_within_tol`` (over the
+    samples flown) and ``failed`` (samples that could not be flown)."""
+    out: dict[str, Any] = {}
+    for name in designs:
+        mine = [r for r in records if r["design"] == name]
+        flown = [r["metrics"] for r in mine if "metrics" in r]
+        effort = [k for k in (flown[0] if flown else {}) if k.startswith("control_effort_")]
+        stats = {m: _statistics([f[m] for f in flown if f.get(m) is not None])
+                 for m in METRICS + tuple(effort)}
+        hits = [f["exit_error_deg"] is not None and f["exit_error_deg"] <= exit_tol_deg
+                for f in flown]
+        out[name] = {"summary": stats,
+                     "p_exit_within_tol": float(np.mean(hits)) if hits else None,
+                     "exit_tol_deg": exit_tol_deg,
+                     "unstable": sum(f["status"] != "ok" for f in flown),
+                     "failed": len(mine) - len(flown)}
+    return out
+
+
+def failures(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The samples that could not be flown, with their draw and the error."""
+    return [{k: r[k] for k in ("design", "sample", "draw", "error")} for r in records
+            if "error" in r]
+
+
+def worst(records: Sequence[dict[str, Any]], design: str, *, count: int = 10,
+          metric: str = "peak_deviation_deg") -> list[dict[str, Any]]:
+    """The ``count`` flown samples of ``design`` with the largest ``metric``, with draws."""
+    flown = [r for r in records if r["design"] == design and "metrics" in r
+             and r["metrics"].get(metric) is not None]
+    return sorted(flown, key=lambda r: -r["metrics"][metric])[:count]
+

@@ -1,0 +1,159 @@
+"""Where batches of work run: this process, all local cores, or a Dask cluster, behind one
+``concurrent.futures.Executor`` interface.
+
+* ``serial``: in this process, one task after the other (for debugging and small jobs).
+* ``processes``: a local pool of worker processes (``concurrent.futures.ProcessPoolExecutor``),
+  one per core by default.
+* ``dask``: a Dask ``distributed`` cluster: the one at ``scheduler`` (``tcp://host:port``), or
+  a ``LocalCluster`` started here on loopback and stopped afterwards.
+
+:func:`fork_map` is the main job's own pool: forked workers that inherit what they work on.
+
+A task is a top-level function and picklable arguments; its result must not depend on where it
+runs (the campaign's draws depend on a sample's index only), so that every executor and worker
+count gives the same results.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from contextlib import contextmanager
+from typing import Any, Callable, Iterator, Sequence
+
+EXECUTORS = ("serial", "processes", "dask")
+
+
+class ExecutorError(ValueError):
+    """An executor cannot be set up as asked (the message names the option)."""
+
+
+class SerialExecutor(Executor):
+    """Runs each task when it is submitted, in this process."""
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future:
+        future: Future = Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except Exception as err:  # noqa: BLE001 -- delivered through the future, as a pool does
+            future.set_exception(err)
+        return future
+
+
+def default_workers() -> int:
+    """One worker per core this process may use."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
+        os.cpu_count() or 1)
+
+
+@contextmanager
+def executor(kind: str = "processes", *, workers: int | None = None,
+             scheduler: str | None = None) -> Iterator[tuple[Executor, int]]:
+    """The executor ``kind`` and its number of workers, shut down when the block ends.
+
+    Parameters
+    ----------
+    kind : str
+        ``serial``, ``processes`` or ``dask`` (module docstring).
+    workers : int, optional
+        Worker processes (``processes``, or a local Dask cluster); default one per core.
+    scheduler : str, optional
+        Address of a running Dask scheduler (``dask`` only).
+
+    Raises
+    ------
+    ExecutorError
+        For an unknown kind, a non-positive worker count, a scheduler with another kind, or a
+        scheduler that cannot be reached.
+    """
+    if kind not in EXECUTORS:
+        raise ExecutorError(f"--executor: unknown executor {kind!r} (expected one of "
+                            f"{', '.join(EXECUTORS)})")
+    if workers is not None and workers < 1:
+        raise ExecutorError(f"--workers: must be at least 1 (got {workers})")
+    if scheduler is not None and kind != "dask":
+        raise ExecutorError("--scheduler: names a Dask scheduler; use it with --executor dask")
+    if kind == "serial":
+        yield SerialExecutor(), 1
+        return
+    if kind == "processes":
+        count = workers or default_workers()
+        # fork: the workers start with this process's modules already imported
+        with ProcessPoolExecutor(max_workers=count,
+                                 mp_context=multiprocessing.get_context("fork")) as pool:
+            yield pool, count
+        return
+    with _dask(workers, scheduler) as (client, count):
+        yield client.get_executor(), count
+
+
+@contextmanager
+def _dask(workers: int | None, scheduler: str | None) -> Iterator[tuple[Any, int]]:
+    """A Dask client: of the cluster at ``scheduler``, or of a loopback LocalCluster."""
+    try:
+        from distributed import Client, LocalCluster  # only a dask run needs distributed
+    except ImportError:
+        raise ExecutorError("--executor dask: Dask is not installed (pip install "
+                            "'recoilctl[dask]')") from None
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as err:
+            raise ExecutorError(f"--scheduler: cannot reach a Dask scheduler at {scheduler} "
+                                f"({err})") from None
+        with client:
+            yield client, max(1, len(client.scheduler_info()["workers"]))
+        return
+    count = workers or default_workers()
+    with LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
+                      host="127.0.0.1", dashboard_address=None, silence_logs=50) as cluster, \
+            Client(cluster) as client:
+        yield client, count
+
+
+_SHARED: dict[int, Any] = {}
+"""What :func:`fork_map`'s workers inherit, by token (set before the workers fork)."""
+
+
+def _ignore_interrupts() -> None:
+    # Ctrl-C is the parent's to handle: it stops the workers itself (terminate()).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _call_shared(fn: Callable[[Any, Any], Any], token: int, item: Any) -> Any:
+    return fn(_SHARED[token], item)
+
+
+def fork_map(fn: Callable[[Any, Any], Any], shared: Any, items: Sequence[Any], *,
+             workers: int | None = None) -> Iterator[tuple[Any, Any]]:
+    """``(item, fn(shared, item))`` for every item, as they finish, in forked local workers.
+
+    ``shared`` is inherited by the workers when they fork, never pickled, so it may hold what
+    cannot cross a process boundary (closures, compiled CasADi functions); ``fn`` must be a
+    top-level function and its results picklable. With one worker (or one item) everything runs
+    in this process, in order. An interrupt or an error stops the workers at once.
+    """
+    count = min(workers or default_workers(), len(items))
+    if count <= 1:
+        for item in items:
+            yield item, fn(shared, item)
+        return
+    token = id(shared)
+    _SHARED[token] = shared
+    pool = multiprocessing.get_context("fork").Pool(count, initializer=_ignore_interrupts)
+    try:
+        pending = {i: pool.apply_async(_call_shared, (fn, token, item))
+                   for i, item in enumerate(items)}
+        while pending:
+            for i in [i for i, r in pending.items() if r.ready()]:
+                yield items[i], pending.pop(i).get()
+            if pending:
+                next(iter(pending.values())).wait(0.05)
+        pool.close()
+    finally:
+        pool.terminate()
+        pool.join()
+        _SHARED.pop(token, None)

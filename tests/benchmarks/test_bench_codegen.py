@@ -1,0 +1,54 @@
+"""``recoilctl bench codegen``: the machinery on the quick problems, its JSON keys and table."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from recoilctl.benchmarks import bench_codegen
+
+
+@pytest.fixture(scope="module")
+def result():
+    return bench_codegen.run(quick=True, steps=12)
+
+
+def test_keys_and_targets(result):
+    json.dumps(result, allow_nan=False)
+    assert {"cases", "targets", "solver_choice", "yardsticks", "timing", "environment"} <= set(
+        result)
+    assert [c["problem"] for c in result["cases"]] == ["planar3dof-lag", "quad3d-lag"]
+    for case in result["cases"]:
+        for key in ("c_step", "python_step", "c_constrained_steps"):
+            assert {"median_us", "p99_us", "max_us"} <= set(case[key]) or key.startswith("c_c")
+        assert {"raw_max_us", "shot_median_us"} <= set(case["c_step"])
+        assert {"box_qp", "daqp"} <= set(case["solvers"])
+        for solver in case["solvers"].values():
+            assert {"solves", "median_us", "p99_us", "max_us", "iterations_median",
+                    "iterations_max", "max_abs_diff"} <= set(solver)
+            assert solver["max_abs_diff"] < 1e-2  # every solver found the loop's minimiser
+        assert case["solvers"]["box_qp"]["max_abs_diff"] == 0.0
+        assert case["solvers"]["daqp"]["max_abs_diff"] < 1e-8  # an exact active-set method
+        assert set(case["static_memory"]) == {"float64", "float32"}
+        for size in case["static_memory"].values():
+            assert size["total"] == size["text"] + size["data"] + size["bss"] > 0
+        # a float32 module takes about half the memory of the float64 one
+        ratio = case["static_memory"]["float32"]["total"] / case["static_memory"]["float64"]["total"]
+        assert 0.4 < ratio < 0.6
+        assert case["agreement"]["max_rel_diff"] < 1e-9
+        assert "python_over_c_median" in case["ratios"]
+    targets = {(t["problem"], t["what"]): t for t in result["targets"]}
+    assert {("planar3dof-lag", "c_median_us"), ("planar3dof-lag", "c_max_us"),
+            ("quad3d-lag", "c_median_us"), ("quad3d-lag", "c_max_us"),
+            ("planar3dof-lag", "static_kb_float32")} <= set(targets)
+    for t in result["targets"]:
+        if t["met"] is False:
+            assert t["why"]
+    assert result["solver_choice"]["python_mpc_solver"] in ("daqp", "box_qp")
+
+
+def test_table_prints_every_target(result):
+    table = bench_codegen.format_table(result)
+    assert "generated C float64" in table and "daqp" in table and "targets:" in table
+    assert table.count("x the target") == 5

@@ -1,0 +1,164 @@
+"""Campaigns: the draws, identical results on every executor, failures recorded, resume after
+an interrupt, and the CLI's JSON contract."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from recoilctl import campaign
+from recoilctl.cli import main
+from recoilctl.distributions import Distribution, DistributionError, draw, parse
+from recoilctl.executors import executor
+from recoilctl.spreads import default_spreads
+from recoilctl.study import StudyError, load_study
+
+SHORT = ("scenario.t_end=1.0", "scenario.shots=[0.5]")
+
+
+def test_distributions_draw_what_they_say():
+    rng = np.random.default_rng(0)
+    uniform = [parse({"uniform": [1.0, 3.0]}).draw(rng, 0.0) for _ in range(4000)]
+    assert 1.0 <= min(uniform) and max(uniform) <= 3.0 and np.mean(uniform) == pytest.approx(
+        2.0, abs=0.05)
+    normal = [parse({"normal": [2.0, 0.5]}).draw(rng, 0.0) for _ in range(4000)]
+    assert np.mean(normal) == pytest.approx(2.0, abs=0.05)
+    assert np.std(normal) == pytest.approx(0.5, rel=0.05)
+    trunc = [parse({"truncnormal": [0.0, 1.0, -0.5, 2.0]}).draw(rng, 0.0) for _ in range(2000)]
+    assert -0.5 <= min(trunc) and max(trunc) <= 2.0
+    logn = [parse({"lognormal": [0.02, 0.3]}).draw(rng, 0.0) for _ in range(4000)]
+    assert np.median(logn) == pytest.approx(0.02, rel=0.05) and min(logn) > 0
+    rel = [parse("±10 %").draw(rng, 2.0) for _ in range(2000)]
+    assert 1.8 <= min(rel) and max(rel) <= 2.2
+    absolute = [parse("±0.01").draw(rng, 0.05) for _ in range(2000)]
+    assert 0.04 <= min(absolute) and max(absolute) <= 0.06
+    assert set(parse([1, 2]).draw(rng, 0.0) for _ in range(50)) == {1.0, 2.0}
+    assert parse(0.3).draw(rng, 9.0) == 0.3
+    for bad in ({"normal": [1.0]}, {"uniform": [2, 1]}, "±x %", {"beta": [1, 2]}, True, []):
+        with pytest.raises(DistributionError):
+            parse(bad)
+
+
+def test_a_samples_draw_depends_on_the_seed_and_its_index_only():
+    dists = {"a": parse({"normal": [0, 1]}), "b": parse("±10 %")}
+    nominal = {"a": 0.0, "b": 5.0}
+    first = [draw(dists, nominal, seed=3, sample=i) for i in range(5)]
+    assert draw(dists, nominal, seed=3, sample=4) == first[4]
+    assert draw(dists, nominal, seed=4, sample=4) != first[4]
+    assert first[0]["a"] != first[1]["a"]
+
+
+def test_every_default_spread_says_where_it_comes_from():
+    study = load_study()
+    spreads = campaign.distributions_of(study)
+    assert set(spreads) >= {"launcher.impulse", "launcher.duration", "plant.params.m",
+                            "plant.params.I", "launcher.offset", "plant.params.tau_motor",
+                            "scenario.trigger_latency", "scenario.sensor_noise.theta",
+                            "scenario.sensor_noise.theta_dot"}
+    assert spreads["launcher.impulse"].describe() == "±10 %"
+    assert spreads["plant.params.m"].describe() == "±5 %"
+    assert spreads["launcher.offset"].describe() == "±0.01"
+    assert spreads["scenario.trigger_latency"].describe() == "uniform(0, 0.002)"
+    for quad in default_spreads("quad3d", ("m", "Ixx", "Iyy", "Izz", "tau_motor"),
+                                ("phi", "theta", "psi", "p", "q", "r"), launcher_offset=False,
+                                armed=True).values():
+        assert isinstance(quad, Distribution)
+    for dist in spreads.values():
+        assert len(dist.source) > 40, dist
+
+
+def test_a_study_names_only_keys_that_can_be_drawn():
+    with pytest.raises(StudyError, match=r"^campaign\.plant\.params\.mass: unknown key"):
+        load_study(None, ('campaign."plant.params.mass"="±5 %"',))
+    with pytest.raises(StudyError, match=r"^campaign\.launcher\.impulse: a spread reads"):
+        load_study(None, ('campaign."launcher.impulse"="±five"',))
+    study = load_study(None, ('campaign."plant.params.m"={normal=[2.18, 0.05]}',
+                              "campaign.defaults=false"))
+    assert set(campaign.distributions_of(study)) == {"plant.params.m"}
+
+
+@pytest.fixture(scope="module")
+def small():
+    """A short single-shot campaign of 24 samples of the study PID and LQR."""
+    study = load_study(None, SHORT + ("campaign.samples=24",))
+    return study, campaign.plan(study, designs=["study-pid", "lqr"])
+
+
+def test_every_executor_gives_the_same_records(small, tmp_path):
+    study, plan = small
+    results = {}
+    for kind, workers in (("serial", 1), ("processes", 2), ("dask", 2)):
+        with executor(kind, workers=workers) as (pool, _):
+            records = campaign.run(plan, tmp_path / f"{kind}.jsonl", samples=24, pool=pool)
+        results[kind] = records
+    assert len(results["serial"]) == 48 and all("metrics" in r for r in results["serial"])
+    assert results["processes"] == results["serial"]
+    assert results["dask"] == results["serial"]
+    # A sample flown alone: the same world (draw), and the same metrics to round-off (the
+    # compiled batch of one sums in another order).
+    (alone,) = campaign.run_task(plan, "lqr", [17])
+    batched = next(r for r in results["serial"] if r["design"] == "lqr" and r["sample"] == 17)
+    assert alone["draw"] == batched["draw"]
+    for key, value in batched["metrics"].items():
+        if isinstance(value, float):
+            assert alone["metrics"][key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
+        else:
+            assert alone["metrics"][key] == value, key
+
+
+def test_a_sample_that_cannot_fly_is_recorded_and_the_campaign_completes(tmp_path, capsys):
+    # Half the draws carry 50 kg: no hover within the rotors' thrust.
+    status = main(["campaign", "--json", "--samples", "12", "--designs", "study-pid",
+                   "--executor", "serial", "--out", str(tmp_path / "c"), "--set",
+                   'campaign."plant.params.m"=[2.18, 50.0]', *sum((["--set", s] for s in SHORT),
+                                                                [])])
+    doc = json.loads(capsys.readouterr().out)
+    assert status == 0
+    assert set(doc) >= {"samples", "seed", "executor", "designs", "failures", "seconds",
+                        "samples_per_s"}
+    design = doc["designs"]["study-pid"]
+    assert set(design) >= {"summary", "p_exit_within_tol", "failed"}
+    assert set(design["summary"]["exit_error_deg"]) >= {"mean", "std", "p05", "p50", "p95",
+                                                       "max"}
+    heavy = [f for f in doc["failures"] if f["draw"]["plant.params.m"] == 50.0]
+    assert design["failed"] == len(heavy) == len(doc["failures"]) > 0
+    assert all(f["error"].startswith("TrimError") for f in heavy)
+    assert design["summary"]["exit_error_deg"]["n"] == 12 - design["failed"]
+
+
+def test_an_interrupted_campaign_resumes_to_the_uninterrupted_summary(tmp_path):
+    args = ["campaign", "--json", "--samples", "150", "--designs", "study-pid", "--workers",
+            "1", "--set", "scenario.t_end=1.0", "--set", "scenario.shots=[0.5]"]
+    script = Path(sys.executable).with_name("recoilctl")
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    out = tmp_path / "cut"
+    proc = subprocess.Popen([str(script), *args, "--out", str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    records = out / "campaign.jsonl"
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and proc.poll() is None and (
+            not records.exists() or len(records.read_text().splitlines()) < 50):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=120)
+    kept = len(records.read_text().splitlines())
+    assert proc.returncode == 130 and 50 <= kept < 150
+    resumed = subprocess.run([str(script), *args, "--out", str(out), "--resume"],
+                             capture_output=True, text=True, env=env, timeout=600, check=True)
+    whole = subprocess.run([str(script), *args, "--out", str(tmp_path / "whole")],
+                           capture_output=True, text=True, env=env, timeout=600, check=True)
+    a, b = json.loads(resumed.stdout), json.loads(whole.stdout)
+    assert a["designs"] == b["designs"] and a["failures"] == b["failures"]
+    assert len(records.read_text().splitlines()) == 150
+    other = subprocess.run([str(script), *args, "--out", str(out), "--resume", "--set",
+                            "plant.params.m=2.5"], capture_output=True, text=True, env=env,
+                           timeout=300)
+    assert other.returncode == 2 and "of another study" in other.stderr

@@ -1,0 +1,39 @@
+"""The main job's forked pool: the same results as one process, in any finishing order, and
+a failing item stops the workers at once."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import pytest
+
+from recoilctl.executors import fork_map
+
+
+def _scaled(shared, item):
+    return shared["factor"] * item, os.getpid()
+
+
+def _slow_or_fail(shared, item):
+    if item == "fail":
+        raise RuntimeError("item failed")
+    time.sleep(shared)
+    return item
+
+
+def test_forked_workers_see_what_cannot_be_pickled_and_give_the_serial_results():
+    shared = {"factor": 3, "closure": lambda x: x}  # a lambda would not pickle
+    items = list(range(7))
+    forked = dict(fork_map(_scaled, shared, items, workers=2))
+    serial = dict(fork_map(_scaled, shared, items, workers=1))
+    assert {k: v[0] for k, v in forked.items()} == {k: v[0] for k, v in serial.items()}
+    assert {v[1] for v in serial.values()} == {os.getpid()}
+    assert os.getpid() not in {v[1] for v in forked.values()}
+
+
+def test_a_failing_item_stops_the_pool_without_waiting_for_the_others():
+    start = time.perf_counter()
+    with pytest.raises(RuntimeError, match="item failed"):
+        list(fork_map(_slow_or_fail, 30.0, ["slow", "fail", "slow"], workers=2))
+    assert time.perf_counter() - start < 20.0
