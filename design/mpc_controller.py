@@ -150,6 +150,8 @@ class MPCController(Controller):
                          attitude_states=model.aim)
         self.operating_point = op
         self._x_trim = np.asarray(op.x, dtype=float)
+        state = names(model.states)
+        self._aim_trim = np.array([self._x_trim[state.index(a)] for a in model.aim])
         self._phases = phases
         self._problems = problems
         self._phase_of = phase_of
@@ -223,11 +225,14 @@ class MPCController(Controller):
         n = ph.n_inputs
         cand = ph.law[0] @ s + ph.law[1]
         lb, ub = ph.l_c[:n], ph.u_c[:n]
-        inside = np.all(cand >= lb - _FEASIBILITY_TOL) and np.all(cand <= ub + _FEASIBILITY_TOL)
+        inside = bool((cand >= lb - _FEASIBILITY_TOL).all()
+                      and (cand <= ub + _FEASIBILITY_TOL).all())
         if len(ph.rows):
             rows = ph.rows @ cand
-            inside = inside and np.all(rows >= ph.l_c[n:] + ph.l_x[n:] @ dx - _FEASIBILITY_TOL) \
-                and np.all(rows <= ph.u_c[n:] + ph.u_x[n:] @ dx + _FEASIBILITY_TOL)
+            inside = inside and bool((rows >= ph.l_c[n:] + ph.l_x[n:] @ dx
+                                      - _FEASIBILITY_TOL).all()
+                                     and (rows <= ph.u_c[n:] + ph.u_x[n:] @ dx
+                                          + _FEASIBILITY_TOL).all())
         if inside:
             self._warm, self._active = (cand, None), None
             return cand[:self._nu]
@@ -287,8 +292,7 @@ class MPCController(Controller):
 
     def attitude_command(self, x: np.ndarray, z: np.ndarray) -> np.ndarray:
         """The trim attitude [rad]: the MPC aims where it was linearised."""
-        state = names(self.states)
-        return np.array([self._x_trim[state.index(a)] for a in self.attitude_states])
+        return self._aim_trim.copy()
 
     def gain_table(self) -> GainTable:
         """The LQR fallback gain as ``K_fallback[control,state]``; weights, horizon, bounds

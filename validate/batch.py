@@ -258,21 +258,21 @@ def _one(model: PlantModel, controller: Controller, batch: _Batch, x: np.ndarray
     """One world (its own rows of the arrays) with the design's own step per sample: a
     design without a closed form. Stops at divergence."""
     controller.reset()
-    angles = _angles(model, controller)
+    angles = np.array(_angles(model, controller))
     for k in range(k_end + 1):
         meas = x[max(k * m - lag, 0)] + noise[k]
         a = controller.attitude_command(meas, controller.internal)
         cmd = np.asarray(controller(float(t[k * m]), meas), dtype=float)
         applied = np.clip(cmd, model.u_min, model.u_max)
         span = slice(k * m, k * m + m)
-        u[span], att[span], clipped[span] = applied, a, bool(np.any(applied != cmd))
+        u[span], att[span], clipped[span] = applied, a, bool((applied != cmd).any())
         if k == k_end:
             return
         quiet = shots[k, 0] == _FAR
         x[k * m + 1:(k + 1) * m + 1] = batch.steps[int(not quiet)](
             x[k * m], applied, [t[k * m]], p, b, shots[k])[0]
         end = x[(k + 1) * m]
-        if not (np.all(np.isfinite(end)) and np.all(np.abs(end[angles]) <= ATTITUDE_LIMIT)):
+        if not (np.isfinite(end).all() and (np.abs(end[angles]) <= ATTITUDE_LIMIT).all()):
             x[(k + 1) * m + 1:] = np.nan
             return
 

@@ -81,6 +81,8 @@ class CompiledFunction:
         for sp in self._in + self._out:
             if not sp.is_dense():
                 raise ValueError(f"{fn.name()}: compiled functions take dense arguments")
+        self._sizes_in = [sp.nnz() for sp in self._in]
+        self._shapes_out = [(sp.size2(), sp.size1()) for sp in self._out]
         if not self.compiled:
             return
         lib = ctypes.CDLL(str(_library(fn)))
@@ -90,14 +92,15 @@ class CompiledFunction:
         self._res = (ctypes.c_void_p * max(1, fn.sz_res()))()
         self._iw = np.zeros(max(1, fn.sz_iw()), dtype=np.int64)
         self._w = np.zeros(max(1, fn.sz_w()), dtype=np.float64)
+        self._work = (ctypes.c_void_p(self._iw.ctypes.data), ctypes.c_void_p(self._w.ctypes.data))
 
     def shape_out(self, i: int) -> tuple[int, int]:
         """Numpy shape of output ``i`` (``(cols, rows)`` of the CasADi matrix)."""
-        return self._out[i].size2(), self._out[i].size1()
+        return self._shapes_out[i]
 
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
         """The outputs for ``args`` (each C-contiguous float64 of its input's size)."""
-        outs = [np.empty(self.shape_out(i)) for i in range(len(self._out))]
+        outs = [np.empty(shape) for shape in self._shapes_out]
         if not self.compiled:
             values = self.function(*(np.asarray(a, dtype=float).reshape(sp.size2(),
                                                                         sp.size1()).T
@@ -107,17 +110,16 @@ class CompiledFunction:
                 o[...] = np.asarray(v).T
             return outs
         keep = []
-        for i, (a, sp) in enumerate(zip(args, self._in)):
+        for i, (a, size) in enumerate(zip(args, self._sizes_in)):
             a = np.ascontiguousarray(a, dtype=np.float64)
-            if a.size != sp.nnz():
+            if a.size != size:
                 raise ValueError(f"{self.function.name()}: input {i} has {a.size} values, "
-                                 f"expected {sp.nnz()}")
+                                 f"expected {size}")
             keep.append(a)
             self._arg[i] = a.ctypes.data
         for i, o in enumerate(outs):
             self._res[i] = o.ctypes.data
-        status = self._call(self._arg, self._res, self._iw.ctypes.data_as(ctypes.c_void_p),
-                            self._w.ctypes.data_as(ctypes.c_void_p), 0)
+        status = self._call(self._arg, self._res, *self._work, 0)
         if status != 0:
             raise RuntimeError(f"{self.function.name()} returned {status}")
         return outs
