@@ -7,7 +7,8 @@ notebook needs (loaded on first use, so that ``import recoilctl`` stays light):
 
 ``load_study`` -> ``build_plant`` -> ``operating_point`` -> ``analyse`` (linear model,
 transfer functions, fits) -> ``build_controller`` (any registered kind) -> ``build_scenario``
--> ``evaluate`` -> ``run``. The stages' own names are one import away
+-> ``evaluate`` -> ``run``; ``fly`` runs a study's Monte Carlo campaign on an ``executor``.
+The stages' own names are one import away
 (``from recoilctl.linearize import linearize``).
 """
 
@@ -35,6 +36,7 @@ _API = {
     "analyse": "recoilctl.linearize.analysis", "transfer_matrix": "recoilctl.linearize.transfer",
     "evaluate": "recoilctl.validate.evaluate", "simulate": "recoilctl.validate.simulate",
     "run": "recoilctl.pipeline", "write_run": "recoilctl.records",
+    "fly": "recoilctl.campaign_run", "executor": "recoilctl.executors",
     "registry": "recoilctl.design",
 }
 """Public name -> the module that defines it."""

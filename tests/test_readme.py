@@ -25,3 +25,14 @@ def test_the_python_section_runs():
     assert states == "['x', 'y', 'theta'] 8"
     # LQR (Bryson weights) on the default single shot: 5.57 deg in the recorded runs.
     assert float(peak) == pytest.approx(5.567, abs=0.01)
+
+
+def test_every_name_the_package_root_offers_resolves_to_its_definition():
+    import importlib
+
+    import recoilctl
+    for name in recoilctl.__all__:
+        value = getattr(recoilctl, name)
+        if name != "__version__":
+            module = importlib.import_module(recoilctl._API[name])
+            assert value is getattr(module, name), name
