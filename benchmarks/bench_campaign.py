@@ -122,13 +122,13 @@ def reference(plan: Plan, design: str, sample: int, *, nominal: PlantModel,
     drawn = draw(plan.distributions, plan.nominal, seed=plan.seed, sample=sample)
     record: dict[str, Any] = {"design": design, "sample": sample, "draw": drawn}
     try:
-        params, scenario = campaign._world(plan, nominal, drawn, sample)
+        params, scenario = campaign.world(plan, nominal, drawn, sample)
         true = PLANTS[plan.plant].build(params)
         trim = operating_point(true)
     except (ParameterError, TrimError) as err:
         record["error"] = f"{type(err).__name__}: {err}"
         return record
-    scenario = dataclasses.replace(scenario, x0=campaign._start(true, plan, trim.x, drawn))
+    scenario = dataclasses.replace(scenario, x0=campaign.start_state(true, plan, trim.x, drawn))
     traj = simulate(true, controller, scenario)
     head = judge(traj, trim_u=plan.op.u, judging=plan.judging,
                  launcher_direction=plan.direction).metrics().headline()

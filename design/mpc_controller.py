@@ -265,6 +265,10 @@ class MPCController(Controller):
             z_prev, y_prev = self._warm
             y0 = y_prev[self._shift_y] if y_prev is not None else np.zeros(len(self._shift_y))
             ph.solver.warm_start(x=z_prev[self._shift_z], y=y0)
+        else:
+            # From zero, not from OSQP's own last solution: after a reset that was another
+            # run's, and a campaign's worlds must not depend on which flew before them.
+            ph.solver.warm_start(x=np.zeros(len(ph.q_c)), y=np.zeros(len(ph.l_c)))
         result = ph.solver.solve(raise_error=False)
         if result.info.status_val != _OSQP_SOLVED or not np.all(np.isfinite(result.x)):
             self._counts["fallbacks"] += 1

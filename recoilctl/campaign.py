@@ -38,6 +38,7 @@ from recoilctl.interrupts import stop_if, watching
 from recoilctl.ocp.mount import recoil_input
 from recoilctl.ocp.params import ParameterError, flatten, validate
 from recoilctl.ocp.plants import PLANTS
+from recoilctl.ocp.recoil import RecoilError
 from recoilctl.ocp.trim import OperatingPoint, TrimError, operating_point, trim_variants
 from recoilctl.spreads import default_spreads
 from recoilctl.study import Study, StudyError
@@ -47,6 +48,8 @@ from recoilctl.validate.scenario import Scenario
 
 BATCH = 50
 """Samples per task: large enough to amortise a task's setup, small enough to share out."""
+WINDOW = 8
+"""Tasks in flight at once (:func:`fly_tasks`): four per worker of a two-core machine."""
 EXIT_TOL_DEG = 0.05
 """Exit error the campaign's ``p_exit_within_tol`` counts as a hit [deg]."""
 METRICS = ("exit_error_deg", "peak_deviation_deg", "recovery_time_s", "recovery_time_inner_s",
@@ -123,8 +126,8 @@ def _nominal(study: Study, scenario: Scenario, key: str) -> float:
     table, _, name = rest.partition(".")
     if table == "sensor_noise":
         return float(scenario.sensor_noise.get(name, 0.0))
-    if table == "initial":
-        return float(study.scenario.initial.get(name, 0.0))
+    if table == "initial":  # where the nominal scenario starts: trim unless the study says
+        return float(scenario.x0[build_plant(study).state_index(name)])
     return float(getattr(scenario, table))
 
 
@@ -199,9 +202,26 @@ def _controller(plan: Plan, name: str) -> Any:
     return _REBUILT[key]
 
 
-def _world(plan: Plan, model: Any, drawn: Mapping[str, float], sample: int
+def world(plan: Plan, model: Any, drawn: Mapping[str, float], sample: int
            ) -> tuple[Any, Scenario]:
-    """A sample's true parameters and scenario (its start is set once it is trimmed)."""
+    """A sample's true parameters and scenario (its start is set once it is trimmed).
+
+    Parameters
+    ----------
+    plan : Plan
+        The campaign.
+    model : PlantModel
+        The nominal plant model (:func:`model_of`).
+    drawn : Mapping[str, float]
+        The sample's draw, by study key.
+    sample : int
+        The sample's index (its scenario's seed derives from it).
+
+    Raises
+    ------
+    ParameterError, RecoilError
+        For a drawn plant or pulse that is not physical (a negative mass, impulse, ...).
+    """
     entry = PLANTS[plan.plant]
     changes = {k.split(".")[2]: v for k, v in drawn.items() if k.startswith("plant.params.")}
     sc, pulse = plan.scenario, plan.scenario.pulse
@@ -236,14 +256,14 @@ def run_task(plan: Plan, design: str, samples: Sequence[int]) -> list[dict[str, 
         drawn = draw(plan.distributions, plan.nominal, seed=plan.seed, sample=i)
         records[i] = {"design": design, "sample": i, "draw": drawn}
         try:
-            params, scenario = _world(plan, model, drawn, i)
+            params, scenario = world(plan, model, drawn, i)
             pending.append((i, drawn, params, scenario))
-        except ParameterError as err:
-            records[i]["error"] = f"ParameterError: {err}"
+        except (ParameterError, RecoilError) as err:
+            records[i]["error"] = f"{type(err).__name__}: {err}"
     if pending:
         try:
             xs, _ = trim_variants(model, plan.op, np.stack([flatten(w[2])[1] for w in pending]))
-            ok = [(w, x) for w, x in zip(pending, xs)]
+            ok = list(zip(pending, xs))
         except TrimError:  # one of them has no equilibrium: trim them one by one
             ok = []
             for w in pending:
@@ -252,14 +272,15 @@ def run_task(plan: Plan, design: str, samples: Sequence[int]) -> list[dict[str, 
                 except TrimError as err:
                     records[w[0]]["error"] = f"TrimError: {err}"
         worlds = [World(p=flatten(w[2])[1], scenario=dataclasses.replace(
-            w[3], x0=_start(model, plan, x, w[1]))) for w, x in ok]
+            w[3], x0=start_state(model, plan, x, w[1]))) for w, x in ok]
         try:
             trajectories = simulate_batch(model, controller, worlds) if worlds else []
-        except (BatchError, RuntimeError, ValueError) as err:
-            for w, _ in ok:
-                records[w[0]]["error"] = f"{type(err).__name__}: {err}"
-            trajectories = []
+        except (BatchError, RuntimeError, ValueError):
+            trajectories = _one_by_one(model, controller, worlds, [w[0] for w, _ in ok],
+                                       records)
         for (w, _), traj in zip(ok, trajectories):
+            if traj is None:
+                continue
             ev = judge(traj, trim_u=plan.op.u, judging=plan.judging,
                        launcher_direction=plan.direction)
             head = ev.metrics().headline()
@@ -268,7 +289,21 @@ def run_task(plan: Plan, design: str, samples: Sequence[int]) -> list[dict[str, 
     return [records[i] for i in samples]
 
 
-def _start(model: Any, plan: Plan, trim_x: np.ndarray, drawn: Mapping[str, float]
+def _one_by_one(model: Any, controller: Any, worlds: Sequence[World], samples: Sequence[int],
+                records: dict[int, dict[str, Any]]) -> list[Any]:
+    """The worlds of a batch that failed together, flown alone: one world's failure (a QP, a
+    non-finite state) is its own record's error, not its batch's."""
+    out: list[Any] = []
+    for w, i in zip(worlds, samples):
+        try:
+            out.append(simulate_batch(model, controller, [w])[0])
+        except (BatchError, RuntimeError, ValueError) as err:
+            records[i]["error"] = f"{type(err).__name__}: {err}"
+            out.append(None)
+    return out
+
+
+def start_state(model: Any, plan: Plan, trim_x: np.ndarray, drawn: Mapping[str, float]
            ) -> np.ndarray:
     """The true plant's trim, offset as the nominal scenario starts from its trim, with the
     drawn initial states."""
@@ -309,19 +344,44 @@ def batches(plan: Plan, samples: int) -> list[tuple[str, list[int]]]:
 
 
 def fly_tasks(plan: Plan, tasks: Sequence[tuple[str, list[int]]], pool: Executor, *,
-              progress: Callable[[int], None] | None = None) -> Iterator[list[dict[str, Any]]]:
-    """Each task's records, as tasks finish (a task that raises gives its samples' errors).
+              window: int = WINDOW, progress: Callable[[int], None] | None = None
+              ) -> Iterator[list[dict[str, Any]]]:
+    """Each task's records, as tasks finish.
+
+    Parameters
+    ----------
+    plan : Plan
+        The campaign.
+    tasks : sequence of (str, list of int)
+        Design and sample indices of each task (:func:`batches`).
+    pool : concurrent.futures.Executor
+        Where the tasks run.
+    window : int
+        Tasks in flight at once: enough to keep every worker busy, few enough that an
+        interrupt is seen between tasks (on the serial executor a task runs when submitted).
+    progress : callable, optional
+        Called with the number of samples of each finished task.
+
+    Yields
+    ------
+    list of dict
+        A finished task's records. A task that raised (a worker lost, say) gives each of its
+        samples an error record marked ``"retry": True``, which ``resume`` flies again.
 
     Raises
     ------
     KeyboardInterrupt
         When interrupted; the tasks not started are cancelled.
     """
+    queue = list(tasks)[::-1]
+    futures: dict[Future, tuple[str, list[int]]] = {}
     with watching() as interrupted:
-        futures: dict[Future, tuple[str, list[int]]] = {
-            pool.submit(run_task, plan, name, idx): (name, idx) for name, idx in tasks}
         try:
-            while futures:
+            while queue or futures:
+                while queue and len(futures) < window:
+                    name, idx = queue.pop()
+                    futures[pool.submit(run_task, plan, name, idx)] = (name, idx)
+                    stop_if(interrupted)
                 finished, _ = wait(futures, return_when=FIRST_COMPLETED, timeout=0.5)
                 stop_if(interrupted)
                 for future in finished:
@@ -331,7 +391,8 @@ def fly_tasks(plan: Plan, tasks: Sequence[tuple[str, list[int]]], pool: Executor
                     except Exception as err:  # noqa: BLE001 -- a failed task's samples
                         records = [{"design": name, "sample": i, "draw": draw(
                             plan.distributions, plan.nominal, seed=plan.seed, sample=i),
-                            "error": f"{type(err).__name__}: {err}"} for i in idx]
+                            "error": f"{type(err).__name__}: {err}", "retry": True}
+                            for i in idx]
                     yield records
                     if progress:
                         progress(len(records))
@@ -356,17 +417,20 @@ def fly(plan: Plan, *, samples: int, pool: Executor,
 
 
 def run(plan: Plan, path: Path, *, samples: int, pool: Executor, resume: bool = False,
-        progress: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
+        progress: Callable[[int], None] | None = None,
+        started: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
     """Run (or with ``resume`` complete) the campaign into the JSON-lines file ``path``.
 
-    Returns every record, sorted by design and sample.
+    Returns every record, sorted by design and sample. ``progress`` is called with each
+    finished task's sample count, ``started`` once with the number of samples to fly (on
+    ``resume``, only the missing ones).
 
     Raises
     ------
     KeyboardInterrupt
         When interrupted; what finished is in the file.
     """
-    done = read_records(path) if resume else []
+    done = [r for r in read_records(path) if not r.get("retry")] if resume else []
     have = {(r["design"], r["sample"]) for r in done}
     # A batch an interrupt left incomplete is flown again whole, so every sample keeps its batch.
     todo = [(name, idx) for name, idx in batches(plan, samples)
@@ -374,7 +438,13 @@ def run(plan: Plan, path: Path, *, samples: int, pool: Executor, resume: bool = 
     again = {(name, i) for name, idx in todo for i in idx}
     done = [r for r in done if (r["design"], r["sample"]) not in again]
     path.parent.mkdir(parents=True, exist_ok=True)
+    if started:
+        started(sum(len(idx) for _, idx in todo))
+    cut = resume and path.exists() and path.stat().st_size and not path.read_bytes().endswith(
+        b"\n")
     with open(path, "a" if resume else "w", encoding="utf-8") as handle:
+        if cut:  # a record cut short by a hard kill: end its line, read_records drops it
+            handle.write("\n")
         for records in fly_tasks(plan, todo, pool, progress=progress):
             _append(handle, records)
             done.extend(records)

@@ -63,7 +63,8 @@ def fly(study: Study, out: Path, *, samples: int | None = None,
     progress : callable, optional
         Called with the number of samples each finished task flew.
     started : callable, optional
-        Called with the total number of samples once the work is planned.
+        Called with the number of samples to fly once the work is planned (on ``resume``,
+        only the missing ones).
 
     Raises
     ------
@@ -84,18 +85,26 @@ def fly(study: Study, out: Path, *, samples: int | None = None,
             raise StudyError(f"--resume: the campaign in {out} is of another study")
     else:
         write_atomic(out / "study.json", json.dumps(resolved, indent=1))
-    if started:
-        started(count * len(plan.designs))
+    # Until this campaign completes, the folder holds no summary that could pass for its own.
+    (out / SUMMARY).unlink(missing_ok=True)
+    flown = 0
+
+    def count_flown(samples: int) -> None:
+        nonlocal flown
+        flown += samples
+        if progress:
+            progress(samples)
+
     begin = time.perf_counter()
     with executor(kind, workers=workers, scheduler=scheduler) as (pool, used):
         records = campaign.run(plan, records_path, samples=count, pool=pool, resume=resume,
-                               progress=progress)
+                               progress=count_flown, started=started)
     seconds = time.perf_counter() - begin
     report = {"samples": count, "seed": study.campaign.seed, "executor": kind,
               "workers": used,
               "distributions": {k: d.describe() for k, d in sorted(plan.distributions.items())},
               "designs": campaign.summary(records, designs=list(plan.designs)),
               "failures": campaign.failures(records), "seconds": seconds,
-              "samples_per_s": len(plan.designs) * count / seconds if seconds else None}
+              "samples_per_s": flown / seconds if seconds and flown else None}
     write_atomic(out / SUMMARY, json.dumps(report, indent=1, allow_nan=False))
     return CampaignResult(records=records, report=report)

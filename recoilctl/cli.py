@@ -56,9 +56,11 @@ def _study_arguments(parser: argparse.ArgumentParser, *, json_flag: bool = True)
 
 def _executor_arguments(parser: argparse.ArgumentParser, *, what: str = "campaign batches"
                         ) -> None:
-    parser.add_argument("--executor", choices=EXECUTORS, default="processes",
-                        help=f"where {what} run (default: processes, all cores)")
-    parser.add_argument("--scheduler", metavar="ADDR", help="a Dask scheduler, tcp://host:port")
+    parser.add_argument("--executor", choices=EXECUTORS,
+                        help=f"where {what} run (default: processes, all cores; dask with "
+                        "--scheduler)")
+    parser.add_argument("--scheduler", metavar="ADDR", help="a running Dask scheduler, "
+                        "tcp://host:port (implies --executor dask)")
     parser.add_argument("--workers", type=int, help="worker processes (default: one per core)")
 
 
@@ -143,10 +145,7 @@ def build_parser() -> argparse.ArgumentParser:
     swp.add_argument("--samples", type=int, default=0, metavar="M", help="judge each point "
                      "by an M-sample campaign, the same worlds at every point (default 0: "
                      "nominal flight)")
-    swp.add_argument("--executor", choices=EXECUTORS, default="processes",
-                     help="where the points fly (default: processes, all cores)")
-    swp.add_argument("--scheduler", metavar="ADDR", help="a Dask scheduler, tcp://host:port")
-    swp.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    _executor_arguments(swp, what="the points")
     swp.add_argument("--out", default="recoilctl-sweep", metavar="DIR",
                      help="sweep folder (default: ./recoilctl-sweep)")
     rep = verb("reproduce", "the thesis's chapter 3 and 5 tables in simulation, as Markdown",
@@ -186,8 +185,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"recoilctl: usage error: {err}", file=sys.stderr)
         except USER_ERRORS as err:
             print(f"recoilctl: error: {err}", file=sys.stderr)
-        except KeyboardInterrupt:
-            print("recoilctl: interrupted; nothing was written", file=sys.stderr)
+        except KeyboardInterrupt as err:
+            # A verb that keeps what finished (a campaign) says so in the interrupt.
+            print(f"recoilctl: {str(err) or 'interrupted; nothing was written'}", file=sys.stderr)
             return INTERRUPTED
         except BrokenPipeError:
             # The reader (e.g. `head`) closed stdout; the output was not wanted any more.

@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from contextlib import nullcontext
 from pathlib import Path
 from typing import Any, Callable
 
@@ -21,7 +20,8 @@ from recoilctl import text
 from recoilctl.autopilot import export_verb, import_verb
 from recoilctl.benchmarks.reproduce import reproduction_page
 from recoilctl.benchmarks.verb import bench
-from recoilctl.campaign_run import fly
+from recoilctl.campaign import read_records
+from recoilctl.campaign_run import RECORDS, fly
 from recoilctl.compare import compare_runs, load_metrics
 from recoilctl.design.gains import ExportError
 from recoilctl.executors import default_workers, executor
@@ -38,6 +38,11 @@ from recoilctl.verbs import codegen_report, design_report
 
 def _study(args: argparse.Namespace, *switch: str) -> Study:
     return load_study(args.study, switch + tuple(args.set))
+
+
+def _kind(args: argparse.Namespace) -> str:
+    """The executor asked for: ``--executor``, else dask with ``--scheduler``, else processes."""
+    return args.executor or ("dask" if args.scheduler else "processes")
 
 
 def _emit(args: argparse.Namespace, report: dict[str, Any], show: Callable[[], None]) -> int:
@@ -84,16 +89,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.scheduler is not None and not args.campaign:
         raise StudyError("--scheduler: only a campaign's batches run on a Dask cluster (give "
                          "--campaign N)")
-    pool = (executor(args.executor, workers=args.workers, scheduler=args.scheduler)
-            if args.campaign else nullcontext((None, 0)))
-    with watching() as interrupted, pool as (campaign_pool, _):
+    with watching() as interrupted:
         with tqdm(disable=quiet, file=sys.stderr, unit="stage", bar_format="{desc}") as bar:
             flown = _counter(bar, f"campaign: {{}} samples flown ({args.campaign} per design)")
             result = run(study, quick=args.quick, designs=names,
                          progress=bar.set_description_str,
-                         workers=1 if args.executor == "serial" else
+                         workers=1 if _kind(args) == "serial" else
                          args.workers or default_workers(),
-                         campaign=args.campaign or 0, pool=campaign_pool, flown=flown)
+                         campaign=args.campaign or 0,
+                         pool=lambda: executor(_kind(args), workers=args.workers,
+                                               scheduler=args.scheduler), flown=flown)
         stop_if(interrupted)
         write_run(result, out)
     results = result.results()
@@ -108,11 +113,12 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _counter(bar: tqdm, template: str) -> Callable[[int], None]:
-    done = [0]
+    done = 0
 
     def count(samples: int) -> None:
-        done[0] += samples
-        bar.set_description_str(template.format(done[0]))
+        nonlocal done
+        done += samples
+        bar.set_description_str(template.format(done))
     return count
 
 
@@ -161,11 +167,19 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     out = Path(args.out)
     with tqdm(disable=not sys.stderr.isatty(), file=sys.stderr, unit="sample",
               smoothing=0.05) as bar:
-        result = fly(_study(args), out, samples=args.samples,
-                     designs=tuple(args.designs.split(",")) if args.designs else None,
-                     kind=args.executor, workers=args.workers, scheduler=args.scheduler,
-                     resume=args.resume, progress=bar.update,
-                     started=lambda total: bar.reset(total=total))
+        try:
+            result = fly(_study(args), out, samples=args.samples,
+                         designs=tuple(args.designs.split(",")) if args.designs else None,
+                         kind=_kind(args), workers=args.workers, scheduler=args.scheduler,
+                         resume=args.resume, progress=bar.update,
+                         started=lambda total: bar.reset(total=total))
+        except KeyboardInterrupt:
+            kept = len(read_records(out / RECORDS))
+            if not kept:
+                raise
+            raise KeyboardInterrupt(f"interrupted; {kept} sample records kept in "
+                                    f"{out / RECORDS}, no summary (--resume completes the "
+                                    "campaign)") from None
     return _emit(args, result.report, lambda: text.campaign(result.report, out))
 
 
@@ -176,7 +190,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     with tqdm(disable=not sys.stderr.isatty(), file=sys.stderr, unit="point",
               smoothing=0.05) as bar:
         result = run_sweep(args.study, tuple(args.set), axes, out, lhs=args.lhs,
-                           seed=args.seed, samples=args.samples, kind=args.executor,
+                           seed=args.seed, samples=args.samples, kind=_kind(args),
                            workers=args.workers, scheduler=args.scheduler,
                            progress=bar.update, started=lambda total: bar.reset(total=total))
     _emit(args, result.report, lambda: text.sweep(result.report, out))

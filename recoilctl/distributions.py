@@ -11,14 +11,15 @@ sample. A value may be written as
   (absolute, in the key's SI unit),
 * a number: the value for every sample.
 
-Every key is drawn from its own stream of the sample's seed
-(``numpy.random.SeedSequence(seed, spawn_key=(sample,))``, the ``sample``-th child of
-``SeedSequence(seed).spawn``), so a sample's world does not depend on how many samples there
-are or on which worker draws it.
+Every key is drawn from its own stream under the sample's seed: the ``sample``-th child of
+``SeedSequence(seed).spawn`` (``spawn_key=(sample,)``), extended by the key's SHA-256 words,
+so a sample's world does not depend on how many samples there are or on which worker draws it,
+and no two keys share a stream.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
 import re
 from dataclasses import dataclass
@@ -146,9 +147,10 @@ def parse(value: Any) -> Distribution:
 
 def sample_rng(seed: int, sample: int, key: str) -> np.random.Generator:
     """The stream ``key`` of sample ``sample`` (module docstring)."""
-    child = np.random.SeedSequence(seed, spawn_key=(sample,))
-    return np.random.default_rng(np.random.SeedSequence(child.entropy, spawn_key=(
-        sample, int.from_bytes(key.encode(), "little") % (2 ** 63))))
+    # The key enters as its whole SHA-256 digest (eight 32-bit words): keys that share a
+    # prefix, such as plant.params.m and plant.params.I, draw independent streams.
+    words = np.frombuffer(hashlib.sha256(key.encode()).digest(), dtype="<u4").tolist()
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(sample, *words)))
 
 
 def draw(distributions: Mapping[str, Distribution], nominal: Mapping[str, float], *,

@@ -15,8 +15,9 @@ import dataclasses
 import importlib.metadata
 import sys
 from concurrent.futures import Executor
+from contextlib import nullcontext
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, ContextManager, Mapping
 
 import numpy as np
 
@@ -24,6 +25,7 @@ from recoilctl.build import (analogy_tuning, build_controller, build_judging, bu
                              build_scenario, design_candidates, launcher_direction, rate_of,
                              select)
 from recoilctl.design.tuning import TuningResult
+from recoilctl.executors import SerialExecutor
 from recoilctl.interrupts import stop_if, watching
 from recoilctl.linearize.analysis import LinearAnalysis, analyse
 from recoilctl.ocp.limit import physical_limit
@@ -238,7 +240,8 @@ def _with_gaps(designs: Mapping[str, DesignResult], limit: LimitResult
 
 def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = None,
         progress: Progress | None = None, workers: int = 1, campaign: int = 0,
-        pool: Executor | None = None, flown: Callable[[int], None] | None = None) -> RunResult:
+        pool: Callable[[], ContextManager[tuple[Executor, int]]] | None = None,
+        flown: Callable[[int], None] | None = None) -> RunResult:
     """The main job on ``study`` (module docstring).
 
     Parameters
@@ -256,8 +259,10 @@ def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = 
         are the same.
     campaign : int
         Worlds per design of the robustness campaign (0: none).
-    pool : concurrent.futures.Executor, optional
-        Where the campaign's batches run (default: this process).
+    pool : callable, optional
+        Opens where the campaign's batches run: a context manager of ``(executor, workers)``
+        such as :func:`recoilctl.executors.executor`, entered only for the campaign, after
+        the designs' validation has forked its own workers (default: this process).
     flown : callable, optional
         Called with the number of samples each finished campaign batch flew.
 
@@ -300,8 +305,9 @@ def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = 
             robust = None
             if campaign:
                 stage(f"campaign of {campaign} samples")
-                robust = assess(study, {n: d.gain_table for n, d in results.items()},
-                                samples=campaign, pool=pool, progress=flown)
+                with (pool or (lambda: nullcontext((SerialExecutor(), 1))))() as (where, _):
+                    robust = assess(study, {n: d.gain_table for n, d in results.items()},
+                                    samples=campaign, pool=where, progress=flown)
         except Exception:
             stop_if(interrupted)
             raise

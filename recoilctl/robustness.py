@@ -5,8 +5,9 @@ Every design keeps the gains it was built with on the nominal study; what varies
 (:mod:`recoilctl.campaign`). A sample *meets the tolerances* when the design held
 (``status == "ok"``), the exit error is at most :data:`~recoilctl.campaign.EXIT_TOL_DEG` and
 the attitude recovered within the study's ``[judging]`` tolerances by the end of the run. The
-robust verdict names the design with the highest probability of meeting them, ties (within
-one sample) going to the smaller 95th-percentile peak deviation.
+robust verdict names the design with the highest probability of meeting them (over every
+sample drawn: one that could not be flown is a miss), ties going to the smaller
+95th-percentile peak deviation.
 """
 
 from __future__ import annotations
@@ -139,8 +140,8 @@ def assess(study: Study, tables: Mapping[str, GainTable | None], *, samples: int
     values: dict[str, dict[str, list[float | None]]] = {}
     for name in ok:
         flown = [r["metrics"] for r in records if r["design"] == name and "metrics" in r]
-        summary[name]["p_meets_tolerances"] = (sum(map(meets, flown)) / len(flown)
-                                               if flown else None)
+        # Over every sample drawn: a sample that could not be flown is a miss.
+        summary[name]["p_meets_tolerances"] = sum(map(meets, flown)) / samples
         values[name] = {m: [f.get(m) for f in flown] for m in DISTRIBUTED}
     best, text = _verdict(summary, samples)
     return Robustness(
@@ -154,7 +155,7 @@ def assess(study: Study, tables: Mapping[str, GainTable | None], *, samples: int
 
 
 def _verdict(summary: Mapping[str, dict[str, Any]], samples: int) -> tuple[str | None, str]:
-    rated = {n: s for n, s in summary.items() if s.get("p_meets_tolerances") is not None}
+    rated = {n: s for n, s in summary.items() if s["failed"] < samples}
     if not rated:
         return None, "No design was flown in the campaign."
 
@@ -162,6 +163,7 @@ def _verdict(summary: Mapping[str, dict[str, Any]], samples: int) -> tuple[str |
         peak = rated[name]["summary"].get("peak_deviation_deg")
         return peak["p95"] if peak else float("inf")
 
+    # Counts of samples that met them, not their ratio, so that equal counts tie exactly.
     best = min(rated, key=lambda n: (-round(rated[n]["p_meets_tolerances"] * samples), p95(n)))
     s = rated[best]
     exit_stats = s["summary"].get("exit_error_deg") or {}

@@ -3,6 +3,7 @@ a failing item stops the workers at once."""
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import time
 
@@ -32,8 +33,20 @@ def test_forked_workers_see_what_cannot_be_pickled_and_give_the_serial_results()
     assert os.getpid() not in {v[1] for v in forked.values()}
 
 
+def _children() -> set[int]:
+    return {p.pid for p in multiprocessing.active_children()}
+
+
 def test_a_failing_item_stops_the_pool_without_waiting_for_the_others():
     start = time.perf_counter()
     with pytest.raises(RuntimeError, match="item failed"):
         list(fork_map(_slow_or_fail, 30.0, ["slow", "fail", "slow"], workers=2))
-    assert time.perf_counter() - start < 20.0
+    # The slow items sleep 30 s: the workers were stopped, not waited for.
+    assert time.perf_counter() - start < 20.0 and not _children()
+
+
+def test_a_consumer_that_stops_early_stops_the_workers():
+    results = fork_map(_slow_or_fail, 0.0, ["a", "b", "c", "d"], workers=2)
+    assert next(results)[0] in "abcd"
+    results.close()  # as an interrupt in the consumer's loop would
+    assert not _children()

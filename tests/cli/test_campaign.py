@@ -148,9 +148,13 @@ def test_an_interrupted_campaign_resumes_to_the_uninterrupted_summary(tmp_path):
             not records.exists() or len(records.read_text().splitlines()) < 50):
         time.sleep(0.2)
     proc.send_signal(signal.SIGINT)
-    proc.communicate(timeout=120)
+    _, err = proc.communicate(timeout=120)
     kept = len(records.read_text().splitlines())
     assert proc.returncode == 130 and 50 <= kept < 150
+    assert err.strip().splitlines()[-1] == (
+        f"recoilctl: interrupted; {kept} sample records kept in {records}, no summary "
+        "(--resume completes the campaign)")
+    assert "Traceback" not in err and not (out / "summary.json").exists()
     resumed = subprocess.run([str(script), *args, "--out", str(out), "--resume"],
                              capture_output=True, text=True, env=env, timeout=600, check=True)
     whole = subprocess.run([str(script), *args, "--out", str(tmp_path / "whole")],
@@ -162,3 +166,16 @@ def test_an_interrupted_campaign_resumes_to_the_uninterrupted_summary(tmp_path):
                             "plant.params.m=2.5"], capture_output=True, text=True, env=env,
                            timeout=300)
     assert other.returncode == 2 and "of another study" in other.stderr
+
+
+def test_keys_with_a_common_prefix_draw_independent_streams():
+    dists = {k: parse("±10 %") for k in ("plant.params.m", "plant.params.I",
+                                         "launcher.impulse", "launcher.duration")}
+    nominal = dict.fromkeys(dists, 1.0)
+    values = [draw(dists, nominal, seed=0, sample=i) for i in range(200)]
+    m, inertia = (np.array([v[k] for v in values]) for k in ("plant.params.m", "plant.params.I"))
+    impulse, duration = (np.array([v[k] for v in values])
+                         for k in ("launcher.impulse", "launcher.duration"))
+    assert len(set(values[0].values())) == 4
+    assert abs(np.corrcoef(m, inertia)[0, 1]) < 0.25
+    assert abs(np.corrcoef(impulse, duration)[0, 1]) < 0.25

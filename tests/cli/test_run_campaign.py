@@ -64,7 +64,16 @@ def test_the_robustness_section_shows_the_verdict_the_distributions_and_the_wors
     worst = [b for b in blocks if isinstance(b, Table) and b.csv is not None]
     assert [b.csv.path for b in worst] == ["tables/worst_study-pid.csv", "tables/worst_lqr.csv"]
     assert len(worst[0].rows) == 6
-    robustness_figure(results)
+    fig = robustness_figure(results)
+    axes = fig.axes[:4]
+    assert [a.get_xlabel() for a in axes] == ["exit error [deg]", "peak deviation [deg]",
+                                              "station excursion [m]", "recovery [s]"]
+    peak = {line.get_label(): line for line in axes[1].get_lines()}
+    assert set(peak) == set(tables)
+    # Each curve is the empirical CDF of that design's flown values: it steps at the sorted
+    # peaks and reaches 1 (every sample has a peak).
+    xs, ys = peak["lqr"].get_data()
+    assert list(xs) == sorted(robust.values["lqr"]["peak_deviation_deg"]) and ys[-1] == 1.0
     assert robustness_blocks({"designs": {}}) == []
 
 

@@ -166,6 +166,19 @@ def test_sparse_osqp_and_condensed_active_set_agree():
     np.testing.assert_allclose(u_sparse, u_dense, atol=1e-5 * PLANAR.params.f_max)
 
 
+def test_a_reset_osqp_mpc_steps_as_a_fresh_one():
+    # A campaign reuses one controller for many worlds: OSQP must not start a world from the
+    # last one's solution (bit-identical results on every executor).
+    settings = {"eps_abs": 1e-4, "eps_rel": 1e-4}
+    used = preview(horizon=40, formulation="sparse", solver_settings=settings)
+    fresh = preview(horizon=40, formulation="sparse", solver_settings=settings)
+    t = SHOT - 0.03
+    used.step(t, state(theta=0.02, theta_dot=0.4), OP.u)
+    used.reset()
+    x = state(theta=0.002, theta_dot=-0.05)
+    np.testing.assert_array_equal(used.step(t, x, OP.u)[0], fresh.step(t, x, OP.u)[0])
+
+
 @pytest.mark.parametrize("seed", range(5))
 def test_box_qp_from_a_cold_start_agrees_with_cvxpy(seed):
     rng = np.random.default_rng(seed)
