@@ -106,6 +106,29 @@ def check_ranges(values: Mapping[str, float], autopilot: str) -> None:
                                       f"range {span}")
 
 
+def format_number(value: float, kind: int) -> str:
+    """A parameter's value as a file writes it: an integer for ``INT32``, else the shortest
+    decimal that reads back as the same double."""
+    return str(int(value)) if kind == INT32 else repr(float(value))
+
+
+def parse_number(text: str, where: str) -> float:
+    """A parameter file's value field as a finite number.
+
+    Raises
+    ------
+    ExportError
+        Naming ``where`` (file and line), for text that is not a finite number.
+    """
+    try:
+        value = float(text)
+    except ValueError:
+        raise ExportError(f"{where}: value {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise ExportError(f"{where}: value {text!r} is not finite")
+    return value
+
+
 @dataclass(frozen=True)
 class ParameterFile:
     """What a parameter file holds: the values by name, and for QGC its ids and types."""

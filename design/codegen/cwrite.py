@@ -248,6 +248,22 @@ def common_functions(em: Emitter, *, nz: int, stats: Sequence[str]) -> str:
             f"\n}}\n")
 
 
+def feedback_source(em: Emitter, *, name: str, tables: Sequence[str], body: Sequence[str],
+                    nz: int, helpers: Sequence[str] = ()) -> str:
+    """The ``.c`` text of a feedback law's module (PID, PD, state feedback): its ``tables``
+    (actuator limits, gains), the clip helper and ``helpers``, ``init`` zeroing the internal
+    state ``z`` and the step counter, ``step`` with ``body``, and :func:`common_functions`."""
+    p, r = em.prefix, em.real
+    return "\n".join([
+        f"/* {name}.c: see {name}.h. */", f'#include "{name}.h"', "", *tables, "",
+        clip_function(em), *helpers,
+        f"void {p}_init({p}_state *s)\n{{\n    int i;\n    for (i = 0; i < {max(nz, 1)}; ++i) "
+        f"s->z[i] = 0;\n    s->steps = 0;\n}}\n",
+        f"int {p}_step({p}_state *s, const {r} x[{p.upper()}_NX], "
+        f"{r} t_since_trigger_or_negative,\n    {r} u[{p.upper()}_NU])\n{{",
+        *body, "}", "", common_functions(em, nz=nz, stats=("steps",))])
+
+
 def clip_function(em: Emitter) -> str:
     """``p_clip(v, lo, hi)``: ``numpy.clip`` of one value."""
     r = em.real

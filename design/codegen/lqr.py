@@ -15,8 +15,7 @@ import casadi as ca
 import numpy as np
 
 from recoilctl.design.codegen.cwrite import (CodegenError, Emitter, GeneratedCode, check_names,
-                                             clip_function, comment_block, common_functions,
-                                             header_text, limits)
+                                             comment_block, feedback_source, header_text, limits)
 from recoilctl.design.controller import Controller
 from recoilctl.design.lqr import StateFeedback
 from recoilctl.ocp.model import PlantModel
@@ -108,13 +107,6 @@ def generate(controller: Controller, model: PlantModel, *, name: str, prefix: st
               "unsigned long steps;"]
     header = header_text(em, name=name, comment=comment, nx=nx, nu=nu, nz=nz,
                          rate_hz=controller.rate_hz, state_fields=fields, stats=("steps",))
-    source = "\n".join([
-        f"/* {name}.c: see {name}.h. */", f'#include "{name}.h"', "", *data, "",
-        clip_function(em),
-        f"void {p}_init({p}_state *s)\n{{\n    int i;\n    for (i = 0; i < {max(nz, 1)}; ++i) "
-        f"s->z[i] = 0;\n    s->steps = 0;\n}}\n",
-        f"int {p}_step({p}_state *s, const {r} x[{p.upper()}_NX], "
-        f"{r} t_since_trigger_or_negative,\n    {r} u[{p.upper()}_NU])\n{{",
-        *body, "}", "", common_functions(em, nz=nz, stats=("steps",))])
+    source = feedback_source(em, name=name, tables=data, body=body, nz=nz)
     return GeneratedCode(name=name, prefix=prefix, kind=controller.kind, precision=precision,
                          header=header, source=source)

@@ -13,8 +13,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from recoilctl.design.codegen.cwrite import (CodegenError, Emitter, GeneratedCode, check_names,
-                                             clip_function, comment_block, common_functions,
-                                             header_text, limits, sincos_function)
+                                             comment_block, feedback_source, header_text, limits,
+                                             sincos_function)
 from recoilctl.design.controller import Controller
 from recoilctl.design.pd import ATTITUDE, QuadPD, _mixer
 from recoilctl.ocp.model import PlantModel
@@ -74,12 +74,7 @@ def generate(controller: Controller, model: PlantModel, *, name: str, prefix: st
     fields = [f"{r} z[1];  /* unused: the law has no internal state */", "unsigned long steps;"]
     header = header_text(em, name=name, comment=comment, nx=model.nx, nu=model.nu, nz=0,
                          rate_hz=controller.rate_hz, state_fields=fields, stats=("steps",))
-    source = "\n".join([
-        f"/* {name}.c: see {name}.h. */", f'#include "{name}.h"', "", limits(em, model), "",
-        clip_function(em), sincos_function(em),
-        f"void {p}_init({p}_state *s)\n{{\n    s->z[0] = 0;\n    s->steps = 0;\n}}\n",
-        f"int {p}_step({p}_state *s, const {r} x[{p.upper()}_NX], "
-        f"{r} t_since_trigger_or_negative,\n    {r} u[{p.upper()}_NU])\n{{",
-        *body, "}", "", common_functions(em, nz=0, stats=("steps",))])
+    source = feedback_source(em, name=name, tables=[limits(em, model)], body=body, nz=0,
+                             helpers=[sincos_function(em)])
     return GeneratedCode(name=name, prefix=prefix, kind=controller.kind, precision=precision,
                          header=header, source=source)

@@ -3,15 +3,11 @@ per line, ``#`` comments; written range-checked and read strictly."""
 
 from __future__ import annotations
 
-import math
 from typing import Mapping
 
-from recoilctl.design.autopilot_ranges import (INT32, NAME, ParameterFile, check_ranges,
-                                               parameter_range)
+from recoilctl.design.autopilot_ranges import (NAME, ParameterFile, check_ranges, format_number,
+                                               parameter_range, parse_number)
 from recoilctl.design.gains import ExportError
-
-def _number(value: float, kind: int) -> str:
-    return str(int(value)) if kind == INT32 else repr(float(value))
 
 
 def to_ardupilot(values: Mapping[str, float], *, header: str) -> str:
@@ -19,18 +15,8 @@ def to_ardupilot(values: Mapping[str, float], *, header: str) -> str:
     check_ranges(values, "ardupilot")
     lines = [f"# {line}" if line else "#" for line in header.splitlines()]
     for name, value in values.items():
-        lines.append(f"{name},{_number(value, parameter_range(name, 'ardupilot')[2])}")
+        lines.append(f"{name},{format_number(value, parameter_range(name, 'ardupilot')[2])}")
     return "\n".join(lines) + "\n"
-
-
-def _value(text: str, where: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise ExportError(f"{where}: value {text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise ExportError(f"{where}: value {text!r} is not finite")
-    return value
 
 
 def from_ardupilot(text: str, *, source: str = "<param>") -> ParameterFile:
@@ -50,5 +36,5 @@ def from_ardupilot(text: str, *, source: str = "<param>") -> ParameterFile:
             raise ExportError(f"{where}: {name!r} is not a parameter name")
         if name in values:
             raise ExportError(f"{where}: {name} appears twice")
-        values[name] = _value(value, f"{where}: {name}")
+        values[name] = parse_number(value, f"{where}: {name}")
     return ParameterFile("ardupilot", values, {})

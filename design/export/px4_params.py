@@ -10,15 +10,11 @@ which rounds each by up to 6e-8 relative). Every value is range-checked first
 
 from __future__ import annotations
 
-import math
 from typing import Mapping
 
-from recoilctl.design.autopilot_ranges import (INT32, NAME, REAL32, ParameterFile, check_ranges,
-                                               parameter_range)
+from recoilctl.design.autopilot_ranges import (NAME, REAL32, ParameterFile, check_ranges,
+                                               format_number, parameter_range, parse_number)
 from recoilctl.design.gains import ExportError
-
-def _number(value: float, kind: int) -> str:
-    return str(int(value)) if kind == INT32 else repr(float(value))
 
 
 def to_qgc(values: Mapping[str, float], *, header: str, vehicle: int = 1, component: int = 1
@@ -29,18 +25,8 @@ def to_qgc(values: Mapping[str, float], *, header: str, vehicle: int = 1, compon
     lines += ["#", "# Vehicle-Id\tComponent-Id\tName\tValue\tType"]
     for name, value in values.items():
         kind = parameter_range(name, "px4")[2]
-        lines.append(f"{vehicle}\t{component}\t{name}\t{_number(value, kind)}\t{kind}")
+        lines.append(f"{vehicle}\t{component}\t{name}\t{format_number(value, kind)}\t{kind}")
     return "\n".join(lines) + "\n"
-
-
-def _value(text: str, where: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise ExportError(f"{where}: value {text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise ExportError(f"{where}: value {text!r} is not finite")
-    return value
 
 
 def from_qgc(text: str, *, source: str = "<params>") -> ParameterFile:
@@ -65,7 +51,7 @@ def from_qgc(text: str, *, source: str = "<params>") -> ParameterFile:
             raise ExportError(f"{where}: {name} appears twice")
         if kind not in {str(k) for k in range(1, 11)}:
             raise ExportError(f"{where}: {name}: MAVLink type {kind!r} is not 1..10")
-        values[name] = _value(value, f"{where}: {name}")
+        values[name] = parse_number(value, f"{where}: {name}")
         types[name] = int(kind)
         if types[name] not in (REAL32, 10) and values[name] != int(values[name]):
             raise ExportError(f"{where}: {name}: an integer type with value {value}")
