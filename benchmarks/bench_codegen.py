@@ -40,7 +40,6 @@ from recoilctl.design.codegen.mpc import generate
 from recoilctl.design.mpc import mpc
 from recoilctl.design.mpc_controller import _FEASIBILITY_TOL, MPCController
 from recoilctl.validate.evaluate import evaluate
-from recoilctl.validate.scenario import Scenario
 
 STEPS, QUICK_STEPS = 200, 24
 """Closed-loop samples of the full and quick runs; the shot is commanded half-way."""
@@ -258,11 +257,8 @@ def run(*, quick: bool = False, steps: int | None = None) -> dict[str, Any]:
     cases = []
     with tempfile.TemporaryDirectory(prefix="recoilctl-bench-codegen-") as tmp:
         for problem in problems(quick=quick):
-            dt = 1.0 / problem.rate_hz
-            shot = round((n_steps // 2) * dt, 12)
-            scenario = Scenario(t_end=n_steps * dt, output_dt=min(dt, 0.001), x0=problem.op.x,
-                                pulse=problem.pulse, recoil_input=problem.recoil_input,
-                                shots=(shot,))
+            scenario = problem.shot_scenario(n_steps)
+            shot = scenario.shots[0]
             ctrl = mpc(problem.model, problem.op, rate_hz=problem.rate_hz,
                        horizon=problem.horizon, shots=(shot,), pulse=problem.pulse,
                        recoil_input=problem.recoil_input)

@@ -139,11 +139,8 @@ def run(*, steps: int | None = None, quick: bool = False, repeats: int | None = 
     cases: list[dict[str, Any]] = []
     described: dict[str, Any] = {}
     for problem in problems(quick=quick):
-        dt = 1.0 / problem.rate_hz
-        shot = round((n_steps // 2) * dt, 12)
-        scenario = Scenario(t_end=n_steps * dt, output_dt=min(dt, 0.001), x0=problem.op.x,
-                            pulse=problem.pulse, recoil_input=problem.recoil_input,
-                            shots=(shot,))
+        scenario = problem.shot_scenario(n_steps)
+        shot = scenario.shots[0]
         described[problem.name] = {"plant": problem.model.name, "nx": problem.model.nx,
                                    "nu": problem.model.nu, "horizon": problem.horizon,
                                    "rate_hz": problem.rate_hz, "shot_s": shot,

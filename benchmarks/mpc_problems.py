@@ -18,6 +18,7 @@ from recoilctl.ocp.mount import recoil_input
 from recoilctl.ocp.recoil import Pulse
 from recoilctl.ocp.trim import OperatingPoint, operating_point
 from recoilctl.study import load_study
+from recoilctl.validate.scenario import Scenario
 
 RATE_HZ = 200.0
 """Sample rate of both problems [Hz] (5 ms)."""
@@ -59,6 +60,13 @@ class Problem:
     horizon: int
     rate_hz: float
     launcher_direction: tuple[float, float, float] | None = None
+
+    def shot_scenario(self, steps: int) -> Scenario:
+        """A closed loop of ``steps`` samples from trim with one shot at its middle sample."""
+        dt = 1.0 / self.rate_hz
+        return Scenario(t_end=steps * dt, output_dt=min(dt, 0.001), x0=self.op.x,
+                        pulse=self.pulse, recoil_input=self.recoil_input,
+                        shots=(round((steps // 2) * dt, 12),))
 
 
 def problems(*, quick: bool = False) -> list[Problem]:
