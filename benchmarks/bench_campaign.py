@@ -85,6 +85,8 @@ agrees when :math:`|b - r| \\le \\max(\\mathrm{rtol}\\,|r|, \\mathrm{atol})`. Th
 within 1e-3 deg; the others within 1 %, with a floor where the reference is about zero: 1e-3
 deg of peak deviation, one output step (1 ms) of recovery time, 0.1 mm of excursion."""
 
+ROW_REPEATS = 2
+"""Runs of each PID executor row; the fastest is kept (records are identical)."""
 
 def _count(name: str, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -368,8 +370,10 @@ def run(study: Study, *, quick: bool = False, samples: int | None = None,
     ref = {d: cvodes_throughput(plan, d, samples=n_ref) for d in (PID, MPC)}
     batch, records = {}, {}
     for kind, workers in (("processes", 1), ("processes", WORKERS), ("dask", WORKERS)):
-        batch[kind, workers], records[kind, workers] = timed_campaign(
-            plan, PID, samples=n, kind=kind, workers=workers)
+        # Best of ROW_REPEATS: one run of a row was seen 2.5x slower than its repeat.
+        batch[kind, workers], records[kind, workers] = min(
+            (timed_campaign(plan, PID, samples=n, kind=kind, workers=workers)
+             for _ in range(ROW_REPEATS)), key=lambda row: row[0]["seconds"])
     mpc_row, _ = timed_campaign(plan, MPC, samples=n_mpc, kind="processes", workers=WORKERS)
     # The serial rows come after every pool (they warm this process, which a pool forks
     # from), each design rebuilt first, as the CVODES rows have it.
@@ -417,7 +421,8 @@ def run(study: Study, *, quick: bool = False, samples: int | None = None,
                    "pool workers rebuild plant and design in their first task, the serial "
                    "rows and the CVODES rows have the design rebuilt beforehand; a warm-up "
                    "filled the compiled-function cache first; executor start-up (until every "
-                   "worker has the modules imported) and shut-down timed apart"),
+                   "worker has the modules imported) and shut-down timed apart; each PID "
+                   f"executor row is the fastest of {ROW_REPEATS} runs"),
         "environment": {"cpu_count": os.cpu_count(),
                         "usable_cpus": len(os.sched_getaffinity(0)),
                         "loadavg_before": list(load_before), "loadavg_after":
