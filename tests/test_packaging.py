@@ -12,8 +12,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SUBPACKAGES = ("recoilctl", "recoilctl.ocp", "recoilctl.linearize", "recoilctl.design",
-               "recoilctl.design.export", "recoilctl.design.kinds", "recoilctl.validate",
-               "recoilctl.report", "recoilctl.benchmarks")
+               "recoilctl.design.export", "recoilctl.design.kinds", "recoilctl.design.codegen",
+               "recoilctl.validate", "recoilctl.report", "recoilctl.benchmarks")
 
 
 def _wheel(tmp_path: Path) -> Path:
