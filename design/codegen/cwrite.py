@@ -105,6 +105,17 @@ class GeneratedCode:
                 "c": write_atomic(directory / f"{self.name}.c", self.source)}
 
 
+def check_inputs(controller: Controller, design: type, *, generator: str, name: str,
+                 prefix: str, precision: str) -> None:
+    """Refuse a controller of another class than ``design`` (the class ``generator`` writes),
+    and a file stem, prefix or precision the module cannot be written with."""
+    check_names(name, prefix, precision)
+    if not isinstance(controller, design):
+        article = "an" if design.__name__[0] in "AEIOU" else "a"
+        raise CodegenError(f"the {generator} generator takes {article} {design.__name__}, not "
+                           f"{type(controller).__name__}")
+
+
 def check_names(name: str, prefix: str, precision: str) -> None:
     """Refuse a file stem, prefix or precision the module cannot be written with."""
     if not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.+-]*", name):

@@ -14,7 +14,7 @@ from typing import Any, Mapping
 import casadi as ca
 import numpy as np
 
-from recoilctl.design.codegen.cwrite import (CodegenError, Emitter, GeneratedCode, check_names,
+from recoilctl.design.codegen.cwrite import (CodegenError, Emitter, GeneratedCode, check_inputs,
                                              comment_block, feedback_source, header_text, limits)
 from recoilctl.design.controller import Controller
 from recoilctl.design.lqr import StateFeedback
@@ -56,10 +56,8 @@ def generate(controller: Controller, model: PlantModel, *, name: str, prefix: st
     CodegenError
         For another controller class, a nonlinear integrated output, or bad names.
     """
-    check_names(name, prefix, precision)
-    if not isinstance(controller, StateFeedback):
-        raise CodegenError(f"the {controller.kind} generator takes a StateFeedback, not "
-                           f"{type(controller).__name__}")
+    check_inputs(controller, StateFeedback, generator=controller.kind, name=name,
+                 prefix=prefix, precision=precision)
     em = Emitter(prefix, precision)
     p, r = prefix, em.real
     nx, nu, nz = model.nx, model.nu, len(controller.internal_states)

@@ -37,7 +37,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from recoilctl.design.codegen.cwrite import (CodegenError, Emitter, GeneratedCode, check_names,
+from recoilctl.design.codegen.cwrite import (CodegenError, Emitter, GeneratedCode, check_inputs,
                                              clip_function, comment_block, common_functions,
                                              header_text, limits)
 from recoilctl.design.controller import Controller
@@ -206,10 +206,8 @@ def generate(controller: Controller, model: Any, *, name: str, prefix: str,
         shots that share a horizon or sit at different offsets into their samples, or bad
         names.
     """
-    check_names(name, prefix, precision)
-    if not isinstance(controller, MPCController):
-        raise CodegenError(f"the mpc generator takes an MPCController, not "
-                           f"{type(controller).__name__}")
+    check_inputs(controller, MPCController, generator="mpc", name=name, prefix=prefix,
+                 precision=precision)
     data = controller.solver_data()
     cap = data.active_set_iterations if max_iterations is None else int(max_iterations)
     if cap < 0:

@@ -12,7 +12,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from recoilctl.design.codegen.cwrite import (CodegenError, Emitter, GeneratedCode, check_names,
+from recoilctl.design.codegen.cwrite import (Emitter, GeneratedCode, check_inputs,
                                              comment_block, feedback_source, header_text, limits,
                                              sincos_function)
 from recoilctl.design.controller import Controller
@@ -29,9 +29,8 @@ def generate(controller: Controller, model: PlantModel, *, name: str, prefix: st
     CodegenError
         For another controller class, or bad names.
     """
-    check_names(name, prefix, precision)
-    if not isinstance(controller, QuadPD):
-        raise CodegenError(f"the pd generator takes a QuadPD, not {type(controller).__name__}")
+    check_inputs(controller, QuadPD, generator="pd", name=name, prefix=prefix,
+                 precision=precision)
     em = Emitter(prefix, precision)
     p, r, n = prefix, em.real, em.num
     idx = model.state_index

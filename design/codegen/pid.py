@@ -11,8 +11,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from recoilctl.design.codegen.cwrite import (CodegenError, Emitter, GeneratedCode, allclose_expr,
-                                             check_names, comment_block, feedback_source,
+from recoilctl.design.codegen.cwrite import (Emitter, GeneratedCode, allclose_expr,
+                                             check_inputs, comment_block, feedback_source,
                                              header_text, limits)
 from recoilctl.design.controller import Controller
 from recoilctl.design.pid import AXES, PlanarPID, _levers
@@ -30,9 +30,8 @@ def generate(controller: Controller, model: PlantModel, *, name: str, prefix: st
     CodegenError
         For another controller class, or bad names.
     """
-    check_names(name, prefix, precision)
-    if not isinstance(controller, PlanarPID):
-        raise CodegenError(f"the pid generator takes a PlanarPID, not {type(controller).__name__}")
+    check_inputs(controller, PlanarPID, generator="pid", name=name, prefix=prefix,
+                 precision=precision)
     em = Emitter(prefix, precision)
     p, r, n = prefix, em.real, em.num
     names = model.state_names()
