@@ -329,6 +329,12 @@ def read_records(path: Path) -> list[dict[str, Any]]:
     return list(out.values())
 
 
+def _last_byte(path: Path) -> bytes:
+    with open(path, "rb") as handle:
+        handle.seek(-1, os.SEEK_END)
+        return handle.read(1)
+
+
 def _append(handle: Any, records: Iterable[dict[str, Any]]) -> None:
     for rec in records:
         handle.write(json.dumps(rec, allow_nan=False) + "\n")
@@ -440,8 +446,7 @@ def run(plan: Plan, path: Path, *, samples: int, pool: Executor, resume: bool = 
     path.parent.mkdir(parents=True, exist_ok=True)
     if started:
         started(sum(len(idx) for _, idx in todo))
-    cut = resume and path.exists() and path.stat().st_size and not path.read_bytes().endswith(
-        b"\n")
+    cut = resume and path.exists() and path.stat().st_size > 0 and _last_byte(path) != b"\n"
     with open(path, "a" if resume else "w", encoding="utf-8") as handle:
         if cut:  # a record cut short by a hard kill: end its line, read_records drops it
             handle.write("\n")

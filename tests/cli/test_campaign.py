@@ -179,3 +179,17 @@ def test_keys_with_a_common_prefix_draw_independent_streams():
     assert len(set(values[0].values())) == 4
     assert abs(np.corrcoef(m, inertia)[0, 1]) < 0.25
     assert abs(np.corrcoef(impulse, duration)[0, 1]) < 0.25
+
+
+def test_resume_after_a_record_cut_short_keeps_every_record_in_the_file(tmp_path):
+    study = load_study(None, SHORT)
+    plan = campaign.plan(study, designs=("lqr",))
+    path = tmp_path / "campaign.jsonl"
+    with executor("serial") as (pool, _):
+        whole = campaign.run(plan, path, samples=3, pool=pool)
+        first = path.read_text().splitlines()[0]
+        path.write_text(first[:len(first) // 2])  # a hard kill inside the batch's first record
+        resumed = campaign.run(plan, path, samples=3, pool=pool, resume=True)
+    on_file = sorted(campaign.read_records(path), key=lambda r: r["sample"])
+    assert [r["sample"] for r in on_file] == [0, 1, 2]
+    assert on_file == resumed == whole
