@@ -120,6 +120,9 @@ def _nominal(study: Study, scenario: Scenario, key: str) -> float:
     if section == "plant":
         return float(getattr(study.plant.params, rest.partition(".")[2]))
     if section == "launcher":
+        mapped = PLANTS[study.plant.model].launcher_params.get(rest)
+        if mapped is not None:  # the plant carries it as a parameter (rig2d's Q)
+            return float(getattr(study.plant.params, mapped))
         return float(study.launcher.pulse.impulse if rest == "impulse" else
                      study.launcher.pulse.duration if rest == "duration" else
                      study.launcher.offset)

@@ -193,3 +193,14 @@ def test_resume_after_a_record_cut_short_keeps_every_record_in_the_file(tmp_path
     on_file = sorted(campaign.read_records(path), key=lambda r: r["sample"])
     assert [r["sample"] for r in on_file] == [0, 1, 2]
     assert on_file == resumed == whole
+
+
+def test_a_launcher_offset_the_plant_carries_is_spread_about_the_plants_value(tmp_path):
+    path = tmp_path / "rig.toml"
+    path.write_text('[plant]\nmodel = "rig2d"\n[launcher]\npreset = "thesis-32acp"\n')
+    study = load_study(str(path), SHORT)
+    plan = campaign.plan(study, designs=("lqr",))
+    assert plan.nominal["launcher.offset"] == study.plant.params.Q == 0.05
+    records = campaign.run_task(plan, "lqr", [0, 1, 2, 3])
+    assert all("metrics" in r for r in records), [r.get("error") for r in records]
+    assert all(0.04 <= r["draw"]["launcher.offset"] <= 0.06 for r in records)
