@@ -387,6 +387,8 @@ def _explicit_pulse(table: dict[str, Any], base: Path) -> Pulse:
 
 def _controller(table: Any) -> ControllerSpec:
     kind_name = table.get("kind") if isinstance(table, dict) else None
+    if kind_name is None:
+        raise StudyError(f"controller.kind: missing (give one of {', '.join(registry.names())})")
     try:
         kind = registry.kind(kind_name)
     except registry.UnknownKindError as err:

@@ -37,6 +37,7 @@ EXPECTED = {
     "23_output_dt_exceeds_t_end.toml": "scenario.output_dt: must not exceed t_end",
     "24_plant_not_table.toml": "plant: must be a table",
     "25_zero_inertia.toml": "plant.params.I: must be > 0",
+    "26_controller_without_kind.toml": "controller.kind: missing (give one of pid, pd,",
 }
 
 
