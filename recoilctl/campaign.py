@@ -21,7 +21,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -34,7 +34,7 @@ from recoilctl.build import (build_judging, build_plant, build_scenario, design_
 from recoilctl.design.gains import GainTable
 from recoilctl.design.rebuild import rebuild
 from recoilctl.distributions import Distribution, draw, scenario_seed
-from recoilctl.interrupts import stop_if, watching
+from recoilctl.executors import WINDOW, finished_tasks
 from recoilctl.ocp.mount import recoil_input
 from recoilctl.ocp.params import ParameterError, flatten, validate
 from recoilctl.ocp.plants import PLANTS
@@ -48,8 +48,6 @@ from recoilctl.validate.scenario import Scenario
 
 BATCH = 50
 """Samples per task: large enough to amortise a task's setup, small enough to share out."""
-WINDOW = 8
-"""Tasks in flight at once (:func:`fly_tasks`): four per worker of a two-core machine."""
 EXIT_TOL_DEG = 0.05
 """Exit error the campaign's ``p_exit_within_tol`` counts as a hit [deg]."""
 METRICS = ("exit_error_deg", "peak_deviation_deg", "recovery_time_s", "recovery_time_inner_s",
@@ -355,7 +353,7 @@ def batches(plan: Plan, samples: int) -> list[tuple[str, list[int]]]:
 def fly_tasks(plan: Plan, tasks: Sequence[tuple[str, list[int]]], pool: Executor, *,
               window: int = WINDOW, progress: Callable[[int], None] | None = None
               ) -> Iterator[list[dict[str, Any]]]:
-    """Each task's records, as tasks finish.
+    """Each task's records, as tasks finish (:func:`recoilctl.executors.finished_tasks`).
 
     Parameters
     ----------
@@ -366,8 +364,7 @@ def fly_tasks(plan: Plan, tasks: Sequence[tuple[str, list[int]]], pool: Executor
     pool : concurrent.futures.Executor
         Where the tasks run.
     window : int
-        Tasks in flight at once: enough to keep every worker busy, few enough that an
-        interrupt is seen between tasks (on the serial executor a task runs when submitted).
+        Tasks in flight at once.
     progress : callable, optional
         Called with the number of samples of each finished task.
 
@@ -382,32 +379,17 @@ def fly_tasks(plan: Plan, tasks: Sequence[tuple[str, list[int]]], pool: Executor
     KeyboardInterrupt
         When interrupted; the tasks not started are cancelled.
     """
-    queue = list(tasks)[::-1]
-    futures: dict[Future, tuple[str, list[int]]] = {}
-    with watching() as interrupted:
+    jobs = [((name, tuple(idx)), (plan, name, idx)) for name, idx in tasks]
+    for (name, idx), future in finished_tasks(pool, run_task, jobs, window=window):
         try:
-            while queue or futures:
-                while queue and len(futures) < window:
-                    name, idx = queue.pop()
-                    futures[pool.submit(run_task, plan, name, idx)] = (name, idx)
-                    stop_if(interrupted)
-                finished, _ = wait(futures, return_when=FIRST_COMPLETED, timeout=0.5)
-                stop_if(interrupted)
-                for future in finished:
-                    name, idx = futures.pop(future)
-                    try:
-                        records = future.result()
-                    except Exception as err:  # noqa: BLE001 -- a failed task's samples
-                        records = [{"design": name, "sample": i, "draw": draw(
-                            plan.distributions, plan.nominal, seed=plan.seed, sample=i),
-                            "error": f"{type(err).__name__}: {err}", "retry": True}
-                            for i in idx]
-                    yield records
-                    if progress:
-                        progress(len(records))
-        finally:
-            for future in futures:
-                future.cancel()
+            records = future.result()
+        except Exception as err:  # noqa: BLE001 -- a failed task's samples
+            records = [{"design": name, "sample": i, "draw": draw(
+                plan.distributions, plan.nominal, seed=plan.seed, sample=i),
+                "error": f"{type(err).__name__}: {err}", "retry": True} for i in idx]
+        yield records
+        if progress:
+            progress(len(records))
 
 
 def _ordered(plan: Plan, records: Iterable[dict[str, Any]], samples: int

@@ -19,11 +19,15 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
-from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any, Callable, Hashable, Iterator, Sequence
+
+from recoilctl.interrupts import stop_if, watching
 
 EXECUTORS = ("serial", "processes", "dask")
+WINDOW = 8
+"""Tasks in flight at once (:func:`finished_tasks`): four per worker of a two-core machine."""
 
 
 class ExecutorError(ValueError):
@@ -40,6 +44,39 @@ class SerialExecutor(Executor):
         except Exception as err:  # noqa: BLE001 -- delivered through the future, as a pool does
             future.set_exception(err)
         return future
+
+
+def finished_tasks(pool: Executor, fn: Callable[..., Any],
+                   tasks: Sequence[tuple[Hashable, tuple[Any, ...]]], *, window: int = WINDOW
+                   ) -> Iterator[tuple[Hashable, Future]]:
+    """``fn(*args)`` for every ``(key, args)`` of ``tasks`` on ``pool``; yields ``(key,
+    future)`` as each finishes (``future.result()`` gives its value or raises its error).
+
+    At most ``window`` tasks are in flight: enough to keep every worker busy, few enough that
+    an interrupt is seen between tasks (on the serial executor a task runs when submitted).
+
+    Raises
+    ------
+    KeyboardInterrupt
+        When interrupted, also one that a solver inside a task swallowed; the tasks not
+        started are cancelled.
+    """
+    queue = list(tasks)[::-1]
+    futures: dict[Future, Hashable] = {}
+    with watching() as interrupted:
+        try:
+            while queue or futures:
+                while queue and len(futures) < window:
+                    key, args = queue.pop()
+                    futures[pool.submit(fn, *args)] = key
+                    stop_if(interrupted)
+                finished, _ = wait(futures, return_when=FIRST_COMPLETED, timeout=0.5)
+                stop_if(interrupted)
+                for future in finished:
+                    yield futures.pop(future), future
+        finally:
+            for future in futures:
+                future.cancel()
 
 
 def default_workers() -> int:

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -30,7 +30,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from recoilctl import campaign
-from recoilctl.interrupts import stop_if, watching
+from recoilctl.executors import finished_tasks
 from recoilctl.pareto import pareto_front
 from recoilctl.study import Study, StudyError, load_study
 from recoilctl.sweep_space import Point
@@ -193,27 +193,16 @@ def run(path: str | Path | None, overrides: Sequence[str], points: Sequence[Poin
     size = 1 if samples else max(1, min(MAX_CHUNK, math.ceil(len(points) / (4 * workers))))
     chunks = [list(points[i:i + size]) for i in range(0, len(points), size)]
     done: dict[int, Judged] = {}
-    with watching() as interrupted:
-        futures: dict[Future, list[Point]] = {
-            pool.submit(judge_points, path, tuple(overrides), chunk, samples): chunk
-            for chunk in chunks}
+    jobs = [(i, (path, tuple(overrides), chunk, samples)) for i, chunk in enumerate(chunks)]
+    for i, future in finished_tasks(pool, judge_points, jobs):
         try:
-            while futures:
-                finished, _ = wait(futures, return_when=FIRST_COMPLETED, timeout=0.5)
-                stop_if(interrupted)
-                for future in finished:
-                    chunk = futures.pop(future)
-                    try:
-                        judged = future.result()
-                    except Exception as err:  # noqa: BLE001 -- a failed task's points
-                        judged = [Judged(p.index, "failed", None, {},
-                                         f"{type(err).__name__}: {err}") for p in chunk]
-                    done.update((j.index, j) for j in judged)
-                    if progress:
-                        progress(len(judged))
-        finally:
-            for future in futures:
-                future.cancel()
+            judged = future.result()
+        except Exception as err:  # noqa: BLE001 -- a failed task's points
+            judged = [Judged(p.index, "failed", None, {}, f"{type(err).__name__}: {err}")
+                      for p in chunks[i]]
+        done.update((j.index, j) for j in judged)
+        if progress:
+            progress(len(judged))
     return [done[p.index] for p in points]
 
 
