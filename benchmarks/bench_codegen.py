@@ -261,7 +261,7 @@ def run(*, quick: bool = False, steps: int | None = None) -> dict[str, Any]:
             shot = scenario.shots[0]
             ctrl = mpc(problem.model, problem.op, rate_hz=problem.rate_hz,
                        horizon=problem.horizon, shots=(shot,), pulse=problem.pulse,
-                       recoil_input=problem.recoil_input)
+                       recoil_input=problem.recoil_input, weights=problem.weights())
             timed = TimedController(ctrl)
             record: list[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = []
             inner_step = ctrl.step

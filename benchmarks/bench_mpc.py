@@ -148,7 +148,7 @@ def run(*, steps: int | None = None, quick: bool = False, repeats: int | None = 
         start = time.perf_counter()
         reference = mpc(problem.model, problem.op, rate_hz=problem.rate_hz,
                         horizon=problem.horizon, shots=(shot,), pulse=problem.pulse,
-                        recoil_input=problem.recoil_input)
+                        recoil_input=problem.recoil_input, weights=problem.weights())
         builders: dict[str, Callable[[], HorizonController]] = {
             "cvxpy": lambda: CvxpyMPC(reference)}
         if have_do_mpc:

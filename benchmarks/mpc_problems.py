@@ -2,7 +2,9 @@
 
 Both have first-order motor lag and are sampled at :data:`RATE_HZ`: ``planar3dof-lag`` (the
 default study's plant and launcher: 8 states, 2 inputs, horizon 60) and ``quad3d-lag`` (the
-default quad3d with the same pistol: 16 states, 4 inputs, horizon 40).
+default quad3d with the same pistol: 16 states, 4 inputs, horizon 40). The MPC on both is
+the aim-hold tuning (:meth:`Problem.weights`): its pre-spin saturates a rotor through the
+shot, so every benchmark times the constrained step, the hard case.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from recoilctl.build import build_plant
+from recoilctl.design.mpc import MPCWeights, mpc_weights
 from recoilctl.ocp import quad3d
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.mount import recoil_input
@@ -60,6 +63,10 @@ class Problem:
     horizon: int
     rate_hz: float
     launcher_direction: tuple[float, float, float] | None = None
+
+    def weights(self) -> MPCWeights:
+        """The MPC cost the benchmarks use: the aim-hold tuning (module docstring)."""
+        return mpc_weights(self.model, "aim")
 
     def shot_scenario(self, steps: int) -> Scenario:
         """A closed loop of ``steps`` samples from trim with one shot at its middle sample."""

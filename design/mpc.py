@@ -17,10 +17,18 @@ re-factorises, least of all at the shot (:mod:`recoilctl.design.mpc_controller`)
 Trigger jitter (a delay uniform on :math:`[0, J]`) is planned for: the prediction uses the
 mean pulse over the delay (the right disturbance for the expected quadratic cost of an
 open-loop plan), the aim window is widened by :math:`J`, and the exit term is the mean
-squared pointing error over equally spaced delays, each at its own exit instant. Its weight
-is scaled by :math:`(T_p / (T_p + J))^2`: the exit instant spreads over :math:`T_p + J`
-while the pre-spin rotates the barrel at about 1 rad/s, so the no-jitter tolerance would
-forbid the pre-spin; the tolerance widens in proportion to the window instead.
+squared pointing error over equally spaced delays, each at its own exit instant. For the
+aim-hold tuning its weight is scaled by :math:`(T_p / (T_p + J))^2`: the exit instant
+spreads over :math:`T_p + J` while the pre-spin rotates the barrel at about 1 rad/s, so the
+no-jitter tolerance would forbid the pre-spin; the tolerance widens in proportion to the
+window instead. The station-keeping tuning (the default) keeps the full exit weight: it
+arrives at the exit with the barrel still, which makes the hit insensitive to the trigger's
+timing (robust preview; measured on the default study, a 5 ms jitter gives 0.0017 deg at
+exit against 0.060 deg with the widened tolerance).
+
+The default cost holds the station: the vehicle tilts to brake each recoil between shots and
+the pointing weighs only around each exit, where it decides the hit; the aim-hold tuning
+keeps the barrel still through the shot and lets the vehicle drift (:func:`mpc_weights`).
 """
 
 from __future__ import annotations
@@ -38,7 +46,7 @@ from recoilctl.design.mpc_controller import MPCController, PhaseSolver
 from recoilctl.linearize.discretize import discretize
 from recoilctl.linearize.linear_model import linearize
 from recoilctl.ocp.model import PlantModel
-from recoilctl.ocp.qp import PreviewQP, condense, stack
+from recoilctl.ocp.qp import PreviewQP, QPForm, condense, prediction, stack
 from recoilctl.ocp.recoil import Pulse
 from recoilctl.ocp.schedule import ShotProfile, phase_qp, phases, pointing_rows, shot_profile
 from recoilctl.ocp.trim import OperatingPoint
@@ -54,6 +62,19 @@ RATE_THRUST = 10.0
 """Thrust change per sample [N] the rate penalty's Bryson's rule is given for."""
 AIM_HOLD_POSITION = 30.0
 """Horizontal position excursion [m] Bryson's rule is given for aim-hold."""
+YAW_STATES = ("psi", "r")
+"""Heading and its rate: not tilt, so station-keeping holds them as aim-hold does."""
+HOLDS = ("station", "aim")
+"""What the default cost holds between shots: the station, or the aim."""
+STATION_LIMITS = {"rad": math.radians(20.0), "rad/s": math.radians(100.0), "m": 0.07,
+                  "m/s": 0.2}
+"""Bryson's allowed excursions of station-keeping, by state unit: tilt 20 deg, attitude rate
+100 deg/s, position 0.07 m, velocity 0.2 m/s (the yaw keeps the aim-hold 1 deg). Chosen by
+the firing-rate search on the default study (10-shot bursts at 250 Hz, horizon 60): 0.1 m
+gave 0.42 s, 0.07 m 0.384 s, 0.15 m 0.464 s."""
+STATION_AIM_WINDOW = 0.01
+"""Aim window of station-keeping [s] on each side of the commanded shot: the pointing
+weighs only around the exit, where it decides the hit."""
 
 
 @dataclass(frozen=True)
@@ -78,6 +99,11 @@ class MPCWeights:
         The aim window [s].
     exit : float
         Weight on the pointing error at projectile exit [1/rad^2].
+    widen_exit : bool
+        Under trigger jitter :math:`J`, scale the exit weight by
+        :math:`(T_p / (T_p + J))^2` (module docstring): for a design that turns the barrel
+        through the exit (the aim-hold pre-spin). A station-keeping design arrives at the
+        exit with the barrel still, so its exit tolerance need not widen.
     """
 
     Q: Weights
@@ -87,29 +113,53 @@ class MPCWeights:
     aim_before: float = 0.1
     aim_after: float = 0.1
     exit: float = 0.0
+    widen_exit: bool = True
 
 
-def mpc_weights(model: PlantModel) -> MPCWeights:
-    """Default cost: aim-hold Bryson weights plus the shot schedule.
+def mpc_weights(model: PlantModel, hold: str = "station") -> MPCWeights:
+    """Default cost: Bryson weights for what is held between shots, plus the shot schedule.
 
-    The base is :func:`recoilctl.design.lqr.default_weights` (attitude 1 deg, attitude rate
-    10 deg/s, position 0.1 m, 2 N of thrust per control). Removing the recoil's horizontal
-    momentum takes tilt, which is pointing error, so the horizontal positions (``x``, and
-    ``y`` beside ``z``) weigh as :data:`AIM_HOLD_POSITION` excursions: the vehicle drifts
-    rather than tilts. Command changes weigh as 10 N per sample (rate penalty). The shot
-    schedule weighs the pointing error as a 0.1 deg excursion from 0.1 s before to 0.15 s
-    after the commanded time, and as 0.001 deg at the projectile's exit (practically a
-    constraint).
+    Both start from :func:`recoilctl.design.lqr.default_weights` (attitude 1 deg, attitude
+    rate 10 deg/s, position 0.1 m, 2 N of thrust per control); command changes weigh as
+    10 N per sample (rate penalty), and the exit weight is a 0.001 deg excursion at the
+    projectile's exit (practically a constraint).
+
+    ``hold="station"`` (the default design) keeps the station and lets the vehicle tilt to
+    brake the recoil's momentum between shots: states weigh by :data:`STATION_LIMITS`
+    (tilt 20 deg, rate 100 deg/s, position 0.07 m, velocity 0.2 m/s; yaw stays at 1 deg)
+    and the aim weight (0.1 deg) covers only :data:`STATION_AIM_WINDOW` on each side of the
+    commanded time, so the pointing counts where it decides the hit.
+
+    ``hold="aim"`` keeps the barrel on the aim through the shot: removing the recoil's
+    horizontal momentum takes tilt, which is pointing error, so the horizontal positions
+    (``x``, and ``y`` beside ``z``) weigh as :data:`AIM_HOLD_POSITION` excursions and the
+    vehicle drifts rather than tilts; the aim weight covers 0.1 s before to 0.15 s after the
+    commanded time.
+
+    Raises
+    ------
+    ControllerError
+        For a ``hold`` not in :data:`HOLDS`.
     """
+    if hold not in HOLDS:
+        raise ControllerError(f"hold must be one of {', '.join(HOLDS)} (got {hold!r})")
     q, r = default_weights(model)
+    rate = {k: v * (BRYSON_THRUST / RATE_THRUST) ** 2 for k, v in r.items()}
+    aim, exit_weight = 1.0 / math.radians(0.1) ** 2, 1.0 / math.radians(0.001) ** 2
+    if hold == "station":
+        for s in model.states:
+            if s.name not in model.actuator_states and s.unit in STATION_LIMITS \
+                    and s.name not in YAW_STATES:
+                q[s.name] = 1.0 / STATION_LIMITS[s.unit] ** 2
+        return MPCWeights(Q=q, R=r, rate=rate, aim=aim, aim_before=STATION_AIM_WINDOW,
+                          aim_after=STATION_AIM_WINDOW, exit=exit_weight, widen_exit=False)
     state = model.state_names()
     vertical = "z" if "z" in state else "y"
     for name in ("x", "y", "z"):
         if name in q and name != vertical:
             q[name] = 1.0 / AIM_HOLD_POSITION ** 2
-    rate = {k: v * (BRYSON_THRUST / RATE_THRUST) ** 2 for k, v in r.items()}
-    return MPCWeights(Q=q, R=r, rate=rate, aim=1.0 / math.radians(0.1) ** 2,
-                      aim_before=0.1, aim_after=0.15, exit=1.0 / math.radians(0.001) ** 2)
+    return MPCWeights(Q=q, R=r, rate=rate, aim=aim, aim_before=0.1, aim_after=0.15,
+                      exit=exit_weight)
 
 
 def _scalar(value: Any, what: str, *, positive: bool = False) -> float:
@@ -267,7 +317,7 @@ def mpc(model: PlantModel, op: OperatingPoint, *, rate_hz: float, horizon: int,
     # With jitter the exit instant spreads over T_p + J; the pre-spin rotates the barrel
     # through it, so the exit tolerance widens in proportion (weight by its square).
     exit_spread = exit_weight * (pulse.duration / (pulse.duration + jitter)) ** 2 \
-        if timed else exit_weight
+        if timed and weights.widen_exit else exit_weight
     profiles: list[ShotProfile] = []
     index: dict[float, int] = {}
     for _, delay in timed:
@@ -279,8 +329,11 @@ def mpc(model: PlantModel, op: OperatingPoint, *, rate_hz: float, horizon: int,
     first, phase_of, keys = phases([(k, index[d]) for k, d in timed], profiles, horizon)
     problems = [phase_qp(base, aim * cp.T @ cp, key, profiles) for key in keys]
     # One cost scale for every phase, so that OSQP's tolerances mean the same in each.
-    scale = 1.0 / float(np.max(condense(base).P.diagonal()))
-    build = condense if formulation == "condensed" else stack
+    maps = prediction(base)  # the same A, B and horizon in every phase
+    scale = 1.0 / float(np.max(condense(base, maps).P.diagonal()))
+
+    def build(qp: PreviewQP) -> QPForm:
+        return condense(qp, maps) if formulation == "condensed" else stack(qp)
     settings = dict(OSQP_SETTINGS, **(solver_settings or {}))
     dense = formulation == "condensed"
     table = {"horizon": horizon, "preview": preview, "jitter_s": jitter,
@@ -288,7 +341,8 @@ def mpc(model: PlantModel, op: OperatingPoint, *, rate_hz: float, horizon: int,
              "phases": len(keys), "bounds": {"lower": lo.tolist(), "upper": hi.tolist()},
              "attitude_bound_rad": bound, "input_scale": su.tolist(),
              "weights": {"Q": q.tolist(), "R": r.tolist(), "rate": s.tolist(), "aim": aim,
-                         "aim_before_s": before, "aim_after_s": after, "exit": exit_weight},
+                         "aim_before_s": before, "aim_after_s": after, "exit": exit_weight,
+                         "widen_exit": bool(weights.widen_exit)},
              "Ad": disc.Ad.tolist(), "Bd": disc.Bd.tolist(), "terminal": terminal.tolist(),
              "pointing_rows": cp.tolist(),
              "shot_profiles": [{"delay_s": p.delay, "first_interval": p.first,

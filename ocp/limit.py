@@ -217,7 +217,7 @@ class LimitSolution:
                 "u": {s.name: col.tolist() for s, col in zip(self.controls, self.u.T)}}
 
 
-def _interp_weights(times: np.ndarray, at: float) -> list[tuple[float, float]]:
+def interp_weights(times: np.ndarray, at: float) -> list[tuple[float, float]]:
     """``np.interp`` at ``at`` as (time, weight) pairs over the bracketing samples."""
     j = int(np.clip(np.searchsorted(times, at, side="right") - 1, 0, len(times) - 2))
     w = float(np.clip((at - times[j]) / (times[j + 1] - times[j]), 0.0, 1.0))
@@ -239,7 +239,7 @@ def _build(opti: ca.Opti, model: PlantModel, op: OperatingPoint, problem: LimitP
     X, U = sh.X, sh.U
 
     def at(row: int | list[int], time_s: float) -> ca.MX:
-        return sum(w * X[row, grid.node(tj)] for tj, w in _interp_weights(outputs, time_s))
+        return sum(w * X[row, grid.node(tj)] for tj, w in interp_weights(outputs, time_s))
 
     theta = model.state_index(model.aim[0])
     windows = problem.windows()

@@ -178,8 +178,10 @@ def _input_costs(qp: PreviewQP) -> tuple[np.ndarray, np.ndarray]:
     return 2 * (np.kron(np.eye(n), qp.effort) + np.kron(tridiagonal, qp.rate)), u_prev
 
 
-def condense(qp: PreviewQP) -> QPForm:
-    """Dense form over :math:`z = U`: the states eliminated by :func:`prediction`.
+def condense(qp: PreviewQP, maps: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+             ) -> QPForm:
+    """Dense form over :math:`z = U`: the states eliminated by :func:`prediction` (``maps``:
+    its result when already computed for the same :math:`A, B` and horizon).
 
     .. math::
         P = 2\\,(\\Gamma^T \\bar Q \\Gamma + \\bar R + D^T \\bar S D + G_r^T \\rho G_r)
@@ -188,9 +190,10 @@ def condense(qp: PreviewQP) -> QPForm:
     constraints :math:`\\bar G (\\Phi x_0 + \\Gamma U + \\Psi w)` are the rows of :math:`A_c`.
     """
     n, nx, nu = qp.horizon, qp.nx, qp.nu
-    phi, gamma, psi = prediction(qp)
-    # M_k = Gamma_k^T Q_k, so that the block-diagonal Q-bar is never formed.
-    m_k = np.einsum("kij,kjm->kmi", qp.state_weights, gamma[1:])
+    phi, gamma, psi = prediction(qp) if maps is None else maps
+    # M_k = Gamma_k^T Q_k^T, so that the block-diagonal Q-bar is never formed (batched BLAS
+    # products throughout).
+    m_k = np.matmul(qp.state_weights, gamma[1:]).transpose(0, 2, 1)
     # (Gamma^T Q-bar Psi)'s block i is sum_{k > i} M_k A^(k-1-i): a backward recursion.
     q_w = np.empty((n * nu, n, nx))
     acc = np.zeros((n * nu, nx))
@@ -205,7 +208,8 @@ def condense(qp: PreviewQP) -> QPForm:
     r_w = np.einsum("mi,mij->mj", qp.row_state, psi[rows])
     rho = np.diag(qp.row_weight)
     h_u, q_u = _input_costs(qp)
-    hess = 2 * (np.einsum("kmi,kin->mn", m_k, gamma[1:]) + r_u.T @ rho @ r_u) + h_u
+    stacked = m_k.transpose(1, 0, 2).reshape(n * nu, n * nx)
+    hess = 2 * (stacked @ gamma[1:].reshape(n * nx, n * nu) + r_u.T @ rho @ r_u) + h_u
     hess = (hess + hess.T) / 2
     lb, ub = _bounds(qp)
     ng = len(qp.g_lb)
@@ -214,7 +218,7 @@ def condense(qp: PreviewQP) -> QPForm:
     gw = np.einsum("gi,kij->kgj", qp.g, psi[1:]).reshape(n * ng, n * nx)
     return QPForm(
         P=sp.csc_matrix(np.triu(hess)), A=sp.csc_matrix(np.vstack([np.eye(n * nu), gu])),
-        q_x=2 * (np.einsum("kmi,kij->mj", m_k, phi[1:]) + r_u.T @ rho @ r_x), q_u=q_u,
+        q_x=2 * (stacked @ phi[1:].reshape(n * nx, nx) + r_u.T @ rho @ r_x), q_u=q_u,
         q_w=2 * (q_w.reshape(n * nu, n * nx) + r_u.T @ rho @ r_w), q_f=2 * r_u.T @ rho,
         l0=np.concatenate([lb, np.tile(qp.g_lb, n)]),
         l_x=np.vstack([np.zeros((n * nu, nx)), -gx]),

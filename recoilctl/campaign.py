@@ -49,7 +49,8 @@ from recoilctl.validate.scenario import Scenario
 BATCH = 50
 """Samples per task: large enough to amortise a task's setup, small enough to share out."""
 EXIT_TOL_DEG = 0.05
-"""Exit error the campaign's ``p_exit_within_tol`` counts as a hit [deg]."""
+"""Exit error :func:`summary`'s ``p_exit_within_tol`` counts as a hit by default [deg]; the
+verbs pass the study's ``requirements.exit_tol_deg``."""
 METRICS = ("exit_error_deg", "peak_deviation_deg", "recovery_time_s", "recovery_time_inner_s",
            "peak_position_excursion_m", "final_position_excursion_m", "saturation_time_s")
 """The metrics a campaign summarises (``metrics.json``'s names); control effort too."""

@@ -103,7 +103,8 @@ def fly(study: Study, out: Path, *, samples: int | None = None,
     report = {"samples": count, "seed": study.campaign.seed, "executor": kind,
               "workers": used,
               "distributions": {k: d.describe() for k, d in sorted(plan.distributions.items())},
-              "designs": campaign.summary(records, designs=list(plan.designs)),
+              "designs": campaign.summary(records, designs=list(plan.designs),
+                                          exit_tol_deg=study.requirements.exit_tol_deg),
               "failures": campaign.failures(records), "seconds": seconds,
               "samples_per_s": flown / seconds if seconds and flown else None}
     write_atomic(out / SUMMARY, json.dumps(report, indent=1, allow_nan=False))

@@ -33,17 +33,25 @@ from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.trim import OperatingPoint, operating_point
 from recoilctl.robustness import Robustness, assess
 from recoilctl.study import Study, StudyError, study_as_dict
-from recoilctl.validate.run import (JITTERS_MS, DesignResult, RunScenarios, Verdict,
-                                    validate_designs, verdict)
+from recoilctl.validate.firing import FiringInterval, FiringSearch
+from recoilctl.validate.limit_firing import limit_firing_interval
+from recoilctl.validate.run import JITTERS_MS, DesignResult, RunScenarios, validate_designs
 from recoilctl.validate.scenario import Scenario
+from recoilctl.validate.verdict import Verdict, verdict
 from recoilctl.version import __version__
 
-QUICK = {"after_shot_s": 1.0, "burst_count": 3, "jitters_ms": (0.0, 5.0), "tuning_grid": 12}
+QUICK = {"after_shot_s": 1.0, "burst_count": 3, "jitters_ms": (0.0, 5.0), "tuning_grid": 12,
+         "firing": FiringSearch(shots=2, shortest_s=0.5, longest_s=1.0, resolution_s=0.5)}
 """The reduced scenario of ``run --quick`` (used by the tests to stay within CI time)."""
+FIRING = FiringSearch(shots=10, shortest_s=0.05, longest_s=8.0, resolution_s=0.01)
+"""The firing-rate search: a 10-shot burst, intervals from 50 ms to 8 s, to 3 samples."""
 RUN_BURST = {"count": 10, "interval": 1.0}
 """Burst of a study that gives none: ten shots a second apart from its first shot."""
 OCP_AFTER_SHOT_S = 0.35
 """How long after the shot the physical-limit OCP's horizon ends [s]."""
+OCP_FIRING = FiringSearch(shots=3, shortest_s=0.1, longest_s=1.0, resolution_s=0.02)
+"""The OCP's firing-rate search: a 3-shot burst (a 10-shot OCP costs about three times as
+much per solve), intervals from 0.1 s to 1 s, to 5 samples."""
 VERSIONED = ("casadi", "control", "osqp", "cvxpy", "numpy", "scipy")
 """Libraries whose versions a run records."""
 
@@ -72,6 +80,11 @@ class LimitResult:
         Solver wall time [s].
     t, theta_deg : tuple of float
         The optimal pitch trajectory [s], [deg].
+    firing : FiringInterval or None
+        The station-keeping burst OCP's firing interval under the study's requirements
+        (:mod:`recoilctl.validate.limit_firing`); None when it was not searched or failed.
+    firing_error : str or None
+        Why it was not searched, or failed.
     """
 
     status: str
@@ -84,22 +97,31 @@ class LimitResult:
     solve_time_s: float | None = None
     t: tuple[float, ...] = ()
     theta_deg: tuple[float, ...] = ()
+    firing: FiringInterval | None = None
+    firing_error: str | None = None
+
+    def _firing(self) -> dict[str, Any]:
+        return {"firing_interval_s": self.firing.interval_s if self.firing else None,
+                "firing_error": self.firing_error}
 
     def metrics_entry(self) -> dict[str, Any]:
         """The ``metrics.json`` entry: every number, no trajectory."""
         if self.error is not None:
-            return {"status": self.status, "error": self.error}
+            return {"status": self.status, "error": self.error, **self._firing()}
         return {"status": self.status, "success": self.success,
                 "peak_deviation_deg": self.peak_deviation_deg,
                 "exit_error_deg": self.exit_error_deg,
                 "peak_position_excursion_m": self.peak_position_excursion_m,
-                "lead_time_s": self.lead_time_s, "solve_time_s": self.solve_time_s}
+                "lead_time_s": self.lead_time_s, "solve_time_s": self.solve_time_s,
+                **self._firing()}
 
     def as_dict(self) -> dict[str, Any]:
-        """The ``results.json`` entry: :meth:`metrics_entry` and the trajectory."""
+        """The ``results.json`` entry: :meth:`metrics_entry`, the trajectory and the firing
+        search."""
         out = self.metrics_entry()
         if self.error is None:
             out.update(t=list(self.t), theta_deg=list(self.theta_deg))
+        out["firing"] = self.firing.as_dict() if self.firing else None
         return out
 
 
@@ -124,7 +146,7 @@ class RunResult:
     limit : LimitResult
         The physical-limit OCP.
     verdict : Verdict
-        The best design for aim.
+        The best design among those that meet the study's requirements.
     robustness : Robustness or None
         The designs flown in a campaign (``run --campaign N``).
     """
@@ -177,10 +199,13 @@ def versions() -> dict[str, str]:
 
 def run_scenarios(study: Study, model: PlantModel, op: OperatingPoint, *, quick: bool = False
                   ) -> RunScenarios:
-    """The single shot, the burst and the trigger delays every design is judged on.
+    """The single shot, the burst, the trigger delays, the requirements and the firing-rate
+    search every design is judged on.
 
     The single shot is the study's first; the burst is the study's own, else
-    :data:`RUN_BURST` from the first shot (with ``quick``, :data:`QUICK`'s shorter ones).
+    :data:`RUN_BURST` from the first shot, and runs on after its last shot as long as the
+    single shot does after its own (at least one interval), so that its settling is judged;
+    the search is :data:`FIRING` (with ``quick``, :data:`QUICK`'s shorter ones).
 
     Raises
     ------
@@ -202,28 +227,46 @@ def run_scenarios(study: Study, model: PlantModel, op: OperatingPoint, *, quick:
         count = QUICK["burst_count"] if quick else RUN_BURST["count"]
         interval = spec.burst["interval"] if spec.burst else RUN_BURST["interval"]
         shots = tuple(first + k * interval for k in range(count))
-    burst = dataclasses.replace(base, shots=shots, t_end=shots[-1] + interval)
+    # Long enough after the last shot to settle, as the single shot is given.
+    burst = dataclasses.replace(base, shots=shots,
+                                t_end=shots[-1] + max(interval, single.t_end - first))
     return RunScenarios(single=single, burst=burst,
-                        jitters_ms=QUICK["jitters_ms"] if quick else JITTERS_MS)
+                        jitters_ms=QUICK["jitters_ms"] if quick else JITTERS_MS,
+                        requirements=study.requirements,
+                        firing=QUICK["firing"] if quick else FIRING)
 
 
 def physical_limit_of(study: Study, model: PlantModel, op: OperatingPoint,
-                      scenario: Scenario) -> LimitResult:
-    """The OCP yardstick on ``scenario``'s shot; a failure to solve is a result, not an error."""
+                      scenario: Scenario, *, firing: bool = True) -> LimitResult:
+    """The OCP yardstick on ``scenario``'s shot and, with ``firing``, its firing interval
+    under the study's requirements (:data:`OCP_FIRING`); a failure to solve is a result, not
+    an error."""
     shot = scenario.shots[0]
     try:
         sol = physical_limit(model, op, pulse=scenario.pulse,
                              recoil_input=scenario.recoil_input, shots=(shot,),
                              t_end=shot + OCP_AFTER_SHOT_S, rate_hz=rate_of(study))
     except Exception as err:  # noqa: BLE001 -- the yardstick failing must not lose the run
-        return LimitResult(status="failed", error=f"{type(err).__name__}: {err}")
+        return LimitResult(status="failed", error=f"{type(err).__name__}: {err}",
+                           firing_error="the single-shot OCP failed")
     theta = np.degrees(sol.x[:, model.state_index(model.aim[0])])
+    interval, why = None, "not searched (run --quick)"
+    if firing:
+        try:
+            interval, why = limit_firing_interval(
+                model, op, pulse=scenario.pulse, recoil_input=scenario.recoil_input,
+                first_shot=shot, rate_hz=rate_of(study), requirements=study.requirements,
+                search=OCP_FIRING,
+                tol_rate_deg_s=study.scenario.recovery_tol_rate_deg_s), None
+        except Exception as err:  # noqa: BLE001 -- recorded beside the single-shot yardstick
+            why = f"{type(err).__name__}: {err}"
     return LimitResult(status=sol.status, success=sol.success,
                        peak_deviation_deg=sol.peak_deviation_deg,
                        exit_error_deg=sol.exit_error_deg,
                        peak_position_excursion_m=sol.peak_position_excursion_m,
                        lead_time_s=sol.lead_time_s(), solve_time_s=sol.solve_time_s,
-                       t=tuple(sol.t.tolist()), theta_deg=tuple(theta.tolist()))
+                       t=tuple(sol.t.tolist()), theta_deg=tuple(theta.tolist()),
+                       firing=interval, firing_error=why)
 
 
 def _with_gaps(designs: Mapping[str, DesignResult], limit: LimitResult
@@ -301,7 +344,7 @@ def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = 
                 progress=(lambda name: stage(f"design {name}")) if progress else None,
                 workers=workers)
             stage("physical limit")
-            limit = physical_limit_of(study, model, op, scenarios.single)
+            limit = physical_limit_of(study, model, op, scenarios.single, firing=not quick)
             robust = None
             if campaign:
                 stage(f"campaign of {campaign} samples")
@@ -314,5 +357,6 @@ def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = 
         stop_if(interrupted)
     results = _with_gaps(results, limit)
     return RunResult(study=study, quick=quick, versions=versions(), linear=linear,
-                     tuning=tuning, designs=results, limit=limit, verdict=verdict(results),
+                     tuning=tuning, designs=results, limit=limit,
+                     verdict=verdict(results, study.requirements),
                      robustness=robust)

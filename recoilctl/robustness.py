@@ -3,7 +3,7 @@
 
 Every design keeps the gains it was built with on the nominal study; what varies is the world
 (:mod:`recoilctl.campaign`). A sample *meets the tolerances* when the design held
-(``status == "ok"``), the exit error is at most :data:`~recoilctl.campaign.EXIT_TOL_DEG` and
+(``status == "ok"``), the exit error is at most the study's ``requirements.exit_tol_deg`` and
 the attitude recovered within the study's ``[judging]`` tolerances by the end of the run. The
 robust verdict names the design with the highest probability of meeting them (over every
 sample drawn: one that could not be flown is a miss), ties going to the smaller
@@ -136,12 +136,13 @@ def assess(study: Study, tables: Mapping[str, GainTable | None], *, samples: int
     plan = campaign.plan_of(study, ok, op=plan.op, scenario=plan.scenario)
     records = campaign.fly(plan, samples=samples, pool=pool or SerialExecutor(),
                            progress=progress)
-    summary = campaign.summary(records, designs=list(ok))
+    tol = study.requirements.exit_tol_deg
+    summary = campaign.summary(records, designs=list(ok), exit_tol_deg=tol)
     values: dict[str, dict[str, list[float | None]]] = {}
     for name in ok:
         flown = [r["metrics"] for r in records if r["design"] == name and "metrics" in r]
         # Over every sample drawn: a sample that could not be flown is a miss.
-        summary[name]["p_meets_tolerances"] = sum(map(meets, flown)) / samples
+        summary[name]["p_meets_tolerances"] = sum(meets(f, tol) for f in flown) / samples
         values[name] = {m: [f.get(m) for f in flown] for m in DISTRIBUTED}
     best, text = _verdict(summary, samples)
     return Robustness(

@@ -23,6 +23,8 @@ from recoilctl.ocp.launcher import preset as launcher_preset
 from recoilctl.ocp.params import ParameterError, validate
 from recoilctl.ocp.plants import PLANTS
 from recoilctl.ocp.recoil import Pulse, RecoilError, pulse, pulse_from_table
+from recoilctl.validate.requirements import NAMES as REQUIREMENTS
+from recoilctl.validate.requirements import Requirements
 
 DEFAULT_STUDY = """\
 # Built-in default study: an iris-class quadcopter carrying the thesis's .32 pistol 5 cm below
@@ -247,6 +249,7 @@ class Study:
     source: str
     tuning: TuningSpec = TuningSpec()
     campaign: CampaignSpec = CampaignSpec()
+    requirements: Requirements = Requirements()
 
 
 def _keys(table: Any, path: str, allowed: tuple[str, ...]) -> dict[str, Any]:
@@ -540,6 +543,14 @@ def _tuning(table: Any) -> TuningSpec:
         grid=grid, open_loops=tuple(loops), method=method)
 
 
+def _requirements(table: Any, scenario: ScenarioSpec) -> Requirements:
+    """``[requirements]``: each bound > 0; ``recovery_tol_deg`` defaults to the scenario's."""
+    table = _keys(table, "requirements", REQUIREMENTS)
+    default = dataclasses.replace(Requirements(), recovery_tol_deg=scenario.recovery_tol_deg)
+    return Requirements(**{k: _number(table.get(k, getattr(default, k)), f"requirements.{k}",
+                                      positive=True) for k in REQUIREMENTS})
+
+
 def drawable_keys(plant: PlantSpec, launcher: LauncherSpec | None) -> tuple[str, ...]:
     """The study keys a campaign may draw: scalar plant parameters, the launcher's impulse,
     duration and offset, the trigger's jitter and latency, sensor noise and initial states."""
@@ -598,7 +609,8 @@ def parse_study(data: dict[str, Any], *, base: Path = Path("."), source: str = "
     StudyError
         Naming the dotted key path and the reason.
     """
-    _keys(data, "", ("plant", "launcher", "controller", "scenario", "tuning", "campaign"))
+    _keys(data, "", ("plant", "launcher", "controller", "scenario", "tuning", "campaign",
+                     "requirements"))
     if "plant" not in data:
         raise StudyError("plant: missing section [plant]")
     plant = _plant(data["plant"])
@@ -618,7 +630,8 @@ def parse_study(data: dict[str, Any], *, base: Path = Path("."), source: str = "
     scenario = _scenario(data.get("scenario", {}), plant, armed=launcher is not None)
     return Study(plant=plant, launcher=launcher, controller=controller, scenario=scenario,
                  source=source, tuning=_tuning(data.get("tuning", {})),
-                 campaign=_campaign(data.get("campaign", {}), plant, launcher))
+                 campaign=_campaign(data.get("campaign", {}), plant, launcher),
+                 requirements=_requirements(data.get("requirements", {}), scenario))
 
 
 def _key_path(key: str, assignment: str) -> list[str]:

@@ -162,7 +162,8 @@ def judge_point(path: str | Path | None, overrides: Sequence[str], point: Point,
         (m,) = flown
         return Judged(point.index, "ok" if m["status"] == "ok" else "unstable", name,
                       {c: m.get(c) for c in campaign.METRICS})
-    summary = campaign.summary(records, designs=[name])[name]
+    summary = campaign.summary(records, designs=[name],
+                               exit_tol_deg=study.requirements.exit_tol_deg)[name]
     metrics: dict[str, Any] = {}
     for metric in campaign.METRICS:
         for key, value in quantiles([m.get(metric) for m in flown]).items():

@@ -140,21 +140,29 @@ def run(results: dict[str, Any], out: Path) -> None:
     """The comparison table of a run, the OCP, the verdict (and the robust one after a
     campaign) and where the report is."""
     print(f"{'design':<18} {'status':<9} {'exit [deg]':>10} {'peak [deg]':>10} "
-          f"{'recovery [s]':>12} {'pos exc [m]':>11} {'gap to limit':>12}")
+          f"{'recovery [s]':>12} {'pos exc [m]':>11} {'gap to limit':>12} "
+          f"{'station [m]':>11} {'firing [s]':>10} {'meets':>5}")
     for name, e in results["designs"].items():
         m = e.get("single", {}).get("metrics", {})
+        burst = e.get("burst") or {}
+        firing = (e.get("firing") or {}).get("interval_s")
+        meets = (burst.get("requirements") or {}).get("meets")
         print(f"{name:<18} {e['status']:<9} {_fmt(m.get('exit_error_deg'), '10.4f')} "
               f"{_fmt(m.get('peak_deviation_deg'), '10.3f')} "
               f"{_fmt(m.get('recovery_time_s'), '12.3f')} "
               f"{_fmt(m.get('peak_position_excursion_m'), '11.4f')} "
-              f"{_fmt(e.get('ocp_gap'), '12.2f')}")
+              f"{_fmt(e.get('ocp_gap'), '12.2f')} "
+              f"{_fmt(burst.get('peak_station_excursion_m'), '11.3f')} "
+              f"{_fmt(firing, '10.3f')} {'yes' if meets else 'no':>5}")
         if e["error"]:
             print(f"  {e['error']}")
         for note in e.get("gain_table", {}).get("extra", {}).get("notes", []):
             print(f"  note: {note}")
     ocp = results["ocp"]
     print(f"physical limit (OCP): {_fmt(ocp.get('peak_deviation_deg'), '.3f')} deg peak "
-          f"deviation ({ocp['status']})")
+          f"deviation ({ocp['status']}); shortest firing interval "
+          + (f"{ocp['firing_interval_s']:.3f} s" if ocp.get("firing_interval_s")
+             else f"n/a ({ocp.get('firing_error') or 'no interval up to the range searched'})"))
     print(results["verdict"]["text"])
     robust = results.get("robustness")
     if robust:

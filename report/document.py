@@ -19,6 +19,7 @@ from recoilctl.report.format import MISSING
 from recoilctl.report.inputs import linear_blocks, study_blocks
 from recoilctl.report.jitter_figures import jitter_figure
 from recoilctl.report.pattern_figures import burst_figure
+from recoilctl.report.requirements import requirements_blocks
 from recoilctl.report.response_figures import attitude_figure, commands_figure, position_figure
 from recoilctl.report.robustness import robustness_blocks
 from recoilctl.report.robustness_figures import robustness_figure
@@ -27,7 +28,8 @@ from recoilctl.report.summary import comparison_blocks, verdict_blocks
 from recoilctl.report.tuning_figures import tuning_figure
 
 Section = Callable[[Mapping[str, Any]], list[Block]]
-SECTIONS: tuple[Section, ...] = (verdict_blocks, comparison_blocks, robustness_blocks,
+SECTIONS: tuple[Section, ...] = (verdict_blocks, requirements_blocks, comparison_blocks,
+                                 robustness_blocks,
                                  time_blocks, jitter_blocks, feedforward_blocks, burst_blocks,
                                  study_blocks, linear_blocks, tuning_blocks)
 """The report's sections, in reading order."""

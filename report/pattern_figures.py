@@ -1,5 +1,7 @@
 """The burst's predicted shot pattern on the target, one panel per design: the hits, the CEP
-circle about the mean point of impact, and the aim point."""
+circle about the mean point of impact, and the aim point; and the same hits with the design's
+aim correction applied (each hit moved by the target distance times the tangent of the
+correction's azimuth and elevation)."""
 
 from __future__ import annotations
 
@@ -20,9 +22,22 @@ def burst_designs(results: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
             if d.get("burst") and d["burst"].get("points")}
 
 
+def corrected_points(points: np.ndarray, correction: Mapping[str, Any] | None,
+                     distance: float) -> np.ndarray | None:
+    """Hits [m] (horizontal, vertical) moved by an aim correction [deg] at ``distance`` [m];
+    None without a correction."""
+    if not correction or correction.get("elevation") is None or not len(points):
+        return None
+    shift = distance * np.tan(np.radians([correction["azimuth"], correction["elevation"]]))
+    return points + shift
+
+
 def burst_figure(results: Mapping[str, Any]) -> Figure:
     """Predicted shot pattern on the target [m] per design: hits, CEP circle about the mean
-    point of impact, and the aim point; accuracy and precision in each title."""
+    point of impact, and the aim point, and the hits with the aim correction applied;
+    accuracy and precision in each title."""
+    distance = float(((results.get("study") or {}).get("scenario") or {})
+                     .get("target_distance", 0.0))
     bursts = burst_designs(results)
     if not bursts:
         raise ValueError("no design has a burst pattern")
@@ -40,6 +55,12 @@ def burst_figure(results: Mapping[str, Any]) -> Figure:
         ax.scatter(pts[:, 0], pts[:, 1], s=16 if len(pts) <= 200 else 4,
                    alpha=float(np.clip(40.0 / len(pts), 0.2, 0.6)), color=colors[name],
                    label="predicted hits", rasterized=True, gid="hits", linewidths=0)
+        moved = corrected_points(pts, burst.get("aim_correction"), distance)
+        if moved is not None:
+            ax.scatter(moved[:, 0], moved[:, 1], s=16 if len(pts) <= 200 else 4,
+                       alpha=float(np.clip(40.0 / len(pts), 0.2, 0.6)), color="0.45",
+                       marker="s", label="with the aim correction", rasterized=True,
+                       gid="corrected", linewidths=0)
         centre = (m.get("mpi_horizontal_m"), m.get("mpi_vertical_m"))
         if None not in centre:
             ax.plot(*centre, marker="x", color="black", linestyle="none", zorder=4,

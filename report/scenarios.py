@@ -83,7 +83,9 @@ def burst_blocks(results: Mapping[str, Any]) -> list[Block]:
     if patterns:
         blocks.append(Figure("burst", "Predicted shot pattern on the target per design: "
                              "predicted hits, CEP circle about the mean point of impact (x), "
-                             "and the aim point (+); accuracy offset, precision (max spread) "
-                             "and CEP in each title." + _missing(results, patterns,
+                             "and the aim point (+); grey squares: the same hits with the "
+                             "design's aim correction applied (Requirements section); "
+                             "accuracy offset, precision (max spread) and CEP in each "
+                             "title." + _missing(results, patterns,
                                                                  "burst pattern")))
     return blocks

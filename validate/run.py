@@ -2,7 +2,9 @@
 
 Each design is built, checked for closed-loop stability (designs with a closed-form law), and
 simulated on the nonlinear model through a single shot (at several trigger delays) and a
-burst. A design that fails to build, is unstable or fails in simulation is recorded with its
+burst, which is held to the requirements (:mod:`recoilctl.validate.requirements`: station,
+tilt, exit errors, settling) and gives the aim correction; then its firing interval is
+searched (:mod:`recoilctl.validate.firing`). A design that fails to build, is unstable or fails in simulation is recorded with its
 reason and does not stop the others; a design is ``ok`` only if every scenario it is judged on
 ran. An interrupt (Ctrl-C) is never recorded as a design's failure: it stops the job.
 """
@@ -25,9 +27,13 @@ from recoilctl.interrupts import stop_if, watching
 from recoilctl.linearize.linear_model import linearize
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.trim import OperatingPoint
-from recoilctl.validate.evaluate import Judging, Metrics, evaluate
-from recoilctl.validate.metrics import Summary
+from recoilctl.validate.aim_correction import AimCorrection, aim_correction
+from recoilctl.validate.burst import BurstFlight
+from recoilctl.validate.evaluate import Evaluation, Judging, Metrics, evaluate
+from recoilctl.validate.firing import FiringInterval, FiringSearch, firing_interval
+from recoilctl.validate.metrics import Summary, shot_metrics
 from recoilctl.validate.pattern import BurstStatistics
+from recoilctl.validate.requirements import BurstCheck, Requirements, check
 from recoilctl.validate.scenario import Scenario
 from recoilctl.validate.trajectory import Trajectory
 
@@ -53,11 +59,23 @@ class RunScenarios:
     jitters_ms : tuple of float
         Trigger delays [ms] at which the single shot is repeated (uniform draws up to the
         value; 0 = on time).
+    requirements : Requirements
+        What the burst is held to.
+    firing : FiringSearch or None
+        The firing-rate search (None: not searched).
     """
 
     single: Scenario
     burst: Scenario
     jitters_ms: tuple[float, ...] = JITTERS_MS
+    requirements: Requirements = Requirements()
+    firing: FiringSearch | None = FiringSearch()
+
+    @property
+    def settle_s(self) -> float:
+        """Time the single shot's run lasts after the shot [s]: how long a burst is given to
+        settle after its last shot."""
+        return self.single.t_end - self.single.shots[0]
 
 
 def _decimate(traj: Trajectory, n: int) -> dict[str, Any]:
@@ -82,20 +100,36 @@ class BurstResult:
         Worst and mean of each per-shot number.
     exits : tuple of (float, float)
         Each shot's exit elevation and azimuth [deg].
+    check : BurstCheck
+        The burst against the requirements (station excursion, tilt, misses).
+    aim_correction : AimCorrection or None
+        What to add to the aim to centre the exits (None when no shot exited).
     """
 
     statistics: BurstStatistics | None
     summary: Summary
     exits: tuple[tuple[float | None, float | None], ...]
+    check: BurstCheck
+    aim_correction: AimCorrection | None
+
+    def metrics_entry(self) -> dict[str, Any]:
+        """The ``metrics.json`` ``burst`` entry: station excursion [m], tilt [deg]."""
+        return {"peak_station_excursion_m": self.check.station_excursion_m,
+                "max_tilt_deg": self.check.max_tilt_deg}
 
     def as_dict(self) -> dict[str, Any]:
         """``metrics`` (the statistics), ``summary``, ``points`` (at most
-        :data:`PATTERN_POINTS` predicted hits [m]) and ``exit`` ([elevation, azimuth] [deg])."""
+        :data:`PATTERN_POINTS` predicted hits [m]), ``exit`` ([elevation, azimuth] [deg]),
+        :meth:`metrics_entry`'s figures, ``requirements`` (the check) and
+        ``aim_correction`` (with its spread)."""
         stats = self.statistics
         points = stats.points[:PATTERN_POINTS].tolist() if stats is not None else []
         return {"metrics": stats.as_dict() if stats is not None else None,
                 "summary": self.summary.as_dict(), "points": points,
-                "exit": [list(e) for e in self.exits]}
+                "exit": [list(e) for e in self.exits], **self.metrics_entry(),
+                "requirements": self.check.as_dict(),
+                "aim_correction": (self.aim_correction.details()
+                                   if self.aim_correction is not None else None)}
 
 
 @dataclass(frozen=True)
@@ -127,6 +161,8 @@ class DesignResult:
         Per trigger delay [ms, as text] the :data:`JITTER_KEYS` of its single shot.
     burst : BurstResult or None
         The burst.
+    firing : FiringInterval or None
+        The firing-rate search (None when it was not run, or failed).
     ocp_gap : float or None
         Peak deviation over the physical-limit OCP's (1 = as good as any controller can be).
     traceback : str or None
@@ -143,6 +179,7 @@ class DesignResult:
     controller_stats: Mapping[str, Any] = field(default_factory=dict)
     jitter: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     burst: BurstResult | None = None
+    firing: FiringInterval | None = None
     ocp_gap: float | None = None
     traceback: str | None = field(default=None, repr=False, compare=False)
 
@@ -163,18 +200,34 @@ class DesignResult:
             out["jitter"] = {k: dict(v) for k, v in self.jitter.items()}
         if self.burst is not None:
             out["burst"] = self.burst.as_dict()
+        if self.firing is not None:
+            out["firing"] = self.firing.as_dict()
         if self.traceback is not None:
             out["traceback"] = self.traceback
         out["ocp_gap"] = self.ocp_gap
         return out
 
+    @property
+    def meets(self) -> bool:
+        """Whether the design ran every part and its burst met every requirement."""
+        return self.status == "ok" and self.burst is not None and self.burst.check.meets
+
     def metrics_entry(self) -> dict[str, Any]:
-        """The ``metrics.json`` entry: status, error, the single shot's figures, the gap."""
+        """The ``metrics.json`` entry: status, error, the single shot's figures, the gap,
+        the firing interval, the burst's station excursion and tilt, the aim correction and
+        the requirements met."""
         head = self.single.headline() if self.single is not None else {}
+        burst = self.burst
         # The design's status, not its single shot's (the single shot may be ok while a
         # later scenario failed).
         return {"status": self.status, "error": self.error,
-                **{k: v for k, v in head.items() if k != "status"}, "ocp_gap": self.ocp_gap}
+                **{k: v for k, v in head.items() if k != "status"}, "ocp_gap": self.ocp_gap,
+                "firing_interval_s": self.firing.interval_s if self.firing else None,
+                "burst": burst.metrics_entry() if burst is not None else None,
+                "aim_correction_deg": (burst.aim_correction.as_dict()
+                                       if burst is not None and burst.aim_correction else None),
+                "requirements": ({"meets": self.meets, "misses": list(burst.check.misses)}
+                                 if burst is not None else None)}
 
 
 def _failure(err: BaseException) -> str:
@@ -233,67 +286,49 @@ def evaluate_design(model: PlantModel, op: OperatingPoint, factory: DesignFactor
         burst = None
         try:
             ev = evaluate(model, build(scenarios.burst), scenarios.burst, **kw)
-            burst = BurstResult(statistics=ev.burst, summary=ev.summary, exits=tuple(
-                (m.exit_elevation_deg, m.exit_azimuth_deg) for m in ev.shots))
+            burst = _burst_result(ev, scenarios.requirements, judging, launcher_direction,
+                                  op.u)
         except Exception as err:  # noqa: BLE001 -- recorded as this part's failure
             if interrupted():
                 raise KeyboardInterrupt from None
             failed["burst"] = _failure(err)
         stop_if(interrupted)
+        firing = None
+        if scenarios.firing is not None:
+            flight = BurstFlight(model=model, build=build, base=scenarios.burst,
+                                 requirements=scenarios.requirements, judging=judging,
+                                 trim_u=op.u, rate_hz=controller.rate_hz,
+                                 shots=scenarios.firing.shots, settle=scenarios.settle_s,
+                                 launcher_direction=launcher_direction)
+            try:
+                firing = firing_interval(flight, rate_hz=controller.rate_hz,
+                                         search=scenarios.firing)
+            except Exception as err:  # noqa: BLE001 -- recorded as this part's failure
+                if interrupted():
+                    raise KeyboardInterrupt from None
+                failed["firing rate"] = _failure(err)
+            stop_if(interrupted)
     if failed:
         result = dataclasses.replace(
             result, status="failed: " + ", ".join(failed),
             error="; ".join(f"{part}: {why}" for part, why in failed.items()))
-    return dataclasses.replace(result, jitter=jitter, burst=burst)
+    return dataclasses.replace(result, jitter=jitter, burst=burst, firing=firing)
 
 
-@dataclass(frozen=True)
-class Verdict:
-    """The best design for aim, and why, in one sentence.
-
-    Parameters
-    ----------
-    best : str or None
-        Its name (None when no design held the vehicle through the shot).
-    text : str
-        The sentence.
-    """
-
-    best: str | None
-    text: str
-
-    def as_dict(self) -> dict[str, Any]:
-        """``{"best", "text"}``."""
-        return {"best": self.best, "text": self.text}
-
-
-def verdict(designs: Mapping[str, DesignResult]) -> Verdict:
-    """The best design for aim: smallest peak deviation around the shot among those that held.
-
-    Ties on peak deviation (within 1 %) go to the faster recovery.
-    """
-    ok = {n: d.single.worst for n, d in designs.items()
-          if d.status == "ok" and d.single is not None
-          and d.single.worst.peak_deviation_deg is not None}
-    if not ok:
-        return Verdict(None, "No design held the vehicle through the shot.")
-
-    def key(name: str) -> tuple[float, float]:
-        m = ok[name]
-        rec = m.recovery_time_s
-        return (round(m.peak_deviation_deg, 2), rec if rec is not None else np.inf)
-
-    best = min(ok, key=key)
-    m = ok[best]
-    rec = m.recovery_time_s
-    rec_text = f"recovers within tolerance after {rec:.2f} s" if rec is not None else \
-        "does not settle back onto the aim within the run"
-    exit_text = (f"{m.exit_error_deg:.3f} deg at projectile exit" if m.exit_error_deg is not None
-                 else "no projectile exit")
-    text = (f"{best} keeps the attitude closest to the aim around the shot "
-            f"({m.peak_deviation_deg:.2f} deg peak deviation, {exit_text}) and {rec_text}; its "
-            f"peak position excursion is {m.peak_position_excursion_m:.3f} m.")
-    return Verdict(best, text)
+def _burst_result(ev: Evaluation, requirements: Requirements, judging: Judging,
+                  launcher_direction: tuple[float, float, float] | None,
+                  trim_u: np.ndarray) -> BurstResult:
+    """The burst's statistics, exits, requirements check and aim correction."""
+    rows = ev.shots
+    if judging.tol_deg != requirements.recovery_tol_deg:
+        rows = shot_metrics(ev.trajectory, trim_u=trim_u, tol_deg=requirements.recovery_tol_deg,
+                            tol_rate_deg_s=judging.tol_rate_deg_s,
+                            pre_window=judging.pre_window,
+                            launcher_direction=launcher_direction)
+    exits = tuple((m.exit_elevation_deg, m.exit_azimuth_deg) for m in ev.shots)
+    return BurstResult(statistics=ev.burst, summary=ev.summary, exits=exits,
+                       check=check(requirements, ev.trajectory, rows),
+                       aim_correction=aim_correction(exits))
 
 
 def validate_designs(model: PlantModel, op: OperatingPoint,

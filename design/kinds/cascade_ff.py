@@ -1,6 +1,7 @@
 """The ``cascade-ff`` kind: the autopilot's cascade playing the recoil feed-forward profile of
-the preview MPC's nominal shot manoeuvre at each commanded shot
-(:mod:`recoilctl.design.feedforward`).
+the aim-hold preview MPC's nominal shot manoeuvre at each commanded shot
+(:mod:`recoilctl.design.feedforward`): the pre-spin that keeps the barrel still through the
+shot, while the cascade's own position loop keeps the station.
 
 It takes the ``cascade`` kind's gains and settings, and ``horizon`` (the preview MPC's, which
 is also the profile's lead). In the main job it plays the profile on the ``cascade`` baseline
@@ -19,7 +20,7 @@ from recoilctl.design.kind import (CandidateBase, DesignFactory, DesignKind, Des
                                    parse_count)
 from recoilctl.design.kinds import cascade as plain
 from recoilctl.design.kinds.mpc import horizon_of
-from recoilctl.design.mpc import mpc
+from recoilctl.design.mpc import mpc, mpc_weights
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.recoil import Pulse
 from recoilctl.ocp.trim import OperatingPoint
@@ -45,14 +46,16 @@ def with_feedforward(model: PlantModel, op: OperatingPoint, settings: CascadeSet
                               "no [launcher]")
     shot = (horizon + 1) / rate_hz
     reference = mpc(model, op, rate_hz=rate_hz, horizon=horizon, shots=(shot,), pulse=pulse,
-                    recoil_input=recoil_input, preview=True, jitter=jitter)
+                    recoil_input=recoil_input, preview=True, jitter=jitter,
+                    weights=mpc_weights(model, "aim"))
     profile = feedforward_profile(base, reference, model=model, op=op, pulse=pulse,
                                   recoil_input=recoil_input, shot=shot, lead=horizon,
                                   post_s=POST_S, jitter=jitter)
     return cascade(model, op, settings=settings, rate_hz=rate_hz, setpoint=setpoint,
                    saturate=saturate, kind=NAME, feedforward=played(profile, shots),
                    extra=dict(extra or {}, feedforward_source={
-                       "reference": "mpc", "horizon": horizon, "jitter_s": jitter,
+                       "reference": "mpc", "hold": "aim", "horizon": horizon,
+                       "jitter_s": jitter,
                        "post_s": POST_S}))
 
 

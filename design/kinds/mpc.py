@@ -1,7 +1,9 @@
 """The ``mpc`` kind: the preview MPC that plans through the known recoil pulse.
 
-In the main job the kind proposes the MPC with preview of the scenario's shots (``mpc``) and
-the same MPC blind to them (``mpc-no-preview``), which isolates what the preview buys.
+In the main job the kind proposes the station-keeping MPC with preview of the scenario's
+shots (``mpc``), the aim-hold tuning that keeps the barrel still through the shot and lets
+the vehicle drift (``mpc-aim``), and the station-keeping MPC blind to the shots
+(``mpc-no-preview``), which isolates what the preview buys.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from recoilctl.design.controller import Controller, ControllerError
 from recoilctl.design.gains import ExportError, GainTable, gain_matrices
 from recoilctl.design.kind import (CandidateBase, DesignFactory, DesignKind, DesignSpec, Option,
                                    OptionError, number, parse_count, parse_flag)
-from recoilctl.design.mpc import MPCWeights, mpc, mpc_weights
+from recoilctl.design.mpc import HOLDS, MPCWeights, mpc, mpc_weights
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.mount import recoil_input
 from recoilctl.ocp.recoil import ANALYTIC_SHAPES, pulse
@@ -54,10 +56,19 @@ def parse_weights(value: Any) -> dict[str, Any]:
     return out
 
 
-def weights_of(model: PlantModel, given: Mapping[str, Any]) -> MPCWeights:
-    """The default cost (:func:`recoilctl.design.mpc.mpc_weights`) with the entries ``given``
-    replaced, weight by weight: ``Q = {theta = 1e4}`` changes the pitch weight only."""
-    base = mpc_weights(model)
+def parse_hold(value: Any) -> str:
+    """One of :data:`recoilctl.design.mpc.HOLDS`."""
+    if value not in HOLDS:
+        raise OptionError(f"must be one of {', '.join(repr(h) for h in HOLDS)} (got {value!r})")
+    return value
+
+
+def weights_of(model: PlantModel, given: Mapping[str, Any], hold: str = "station"
+               ) -> MPCWeights:
+    """The default cost of ``hold`` (:func:`recoilctl.design.mpc.mpc_weights`) with the
+    entries ``given`` replaced, weight by weight: ``Q = {theta = 1e4}`` changes the pitch
+    weight only."""
+    base = mpc_weights(model, hold)
     changes: dict[str, Any] = {k: {**getattr(base, k), **v} for k, v in given.items()
                                if k in MATRICES}
     changes.update({SCALARS[k]: v for k, v in given.items() if k in SCALARS})
@@ -69,9 +80,12 @@ OPTIONS = (
            parse_count),
     Option("preview", "1", "plan through the scenario's known shots (default true)",
            parse_flag),
+    Option("hold", "1", "what the default cost holds between shots: \"station\" (default: "
+           "tilt to brake, pointing weighed around each exit) or \"aim\" (barrel still, "
+           "the vehicle drifts)", parse_hold),
     Option("weights", "1/unit^2", "the cost's entries replaced by name: {Q = {state = w}, "
            "R = {control = w}, rate = {control = w}, aim = w, exit = w [1/rad^2], "
-           "aim_before_s = s, aim_after_s = s [s]}; default the aim-hold Bryson cost",
+           "aim_before_s = s, aim_after_s = s [s]}; default the hold's Bryson cost",
            parse_weights),
 )
 
@@ -92,7 +106,8 @@ def build(spec: DesignSpec) -> Controller:
                horizon=spec.options.get("horizon", horizon_of(spec.model)), shots=spec.shots,
                pulse=spec.pulse, recoil_input=spec.recoil_input, preview=preview,
                jitter=spec.jitter,
-               weights=weights_of(spec.model, spec.options.get("weights", {})))
+               weights=weights_of(spec.model, spec.options.get("weights", {}),
+                                  spec.options.get("hold", "station")))
 
 
 def rebuild(table: GainTable, model: PlantModel, op: OperatingPoint,
@@ -108,7 +123,7 @@ def rebuild(table: GainTable, model: PlantModel, op: OperatingPoint,
     extra, w = table.extra, table.extra["weights"]
     weights = MPCWeights(Q=np.asarray(w["Q"]), R=np.asarray(w["R"]), rate=np.asarray(w["rate"]),
                          aim=w["aim"], aim_before=w["aim_before_s"], aim_after=w["aim_after_s"],
-                         exit=w["exit"])
+                         exit=w["exit"], widen_exit=w.get("widen_exit", True))
     return mpc(model, op, rate_hz=table.rate_hz, horizon=extra["horizon"],
                shots=tuple(extra["shots_s"]), pulse=kick,
                recoil_input=recoil_input(model, offset=launcher.get("offset") or 0.0),
@@ -121,16 +136,21 @@ def rebuild(table: GainTable, model: PlantModel, op: OperatingPoint,
 
 
 def candidates(base: CandidateBase) -> dict[str, DesignFactory]:
-    """The MPC with preview of the scenario's shots, and without."""
+    """The station-keeping MPC with preview of the scenario's shots, the aim-hold MPC, and
+    the station-keeping MPC without preview."""
     def with_preview(shots: tuple[float, ...], jitter: float) -> Controller:
         return build(base.spec(shots, jitter))
 
+    def aim_hold(shots: tuple[float, ...], jitter: float) -> Controller:
+        return build(base.spec(shots, jitter, options={"hold": "aim"}))
+
     def blind(shots: tuple[float, ...], jitter: float) -> Controller:
         return build(base.spec(shots, 0.0, options={"preview": False}))
-    return {"mpc": with_preview, "mpc-no-preview": blind}
+    return {"mpc": with_preview, "mpc-aim": aim_hold, "mpc-no-preview": blind}
 
 
 KIND = DesignKind(name="mpc", summary="linear MPC with exact preview of the known recoil "
-                  "pulses (condensed per-phase QPs, LQR fallback)", build=build,
+                  "pulses, station-keeping or aim-hold (condensed per-phase QPs, LQR "
+                  "fallback)", build=build,
                   rebuild=rebuild, options=OPTIONS, candidates=candidates,
                   codegen=codegen)

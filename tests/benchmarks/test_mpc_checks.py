@@ -18,7 +18,7 @@ def planar():
     """The quick planar problem's MPC with its shot 30 ms in, and a sample before it."""
     prob = problems(quick=True)[0]
     ctrl = mpc(prob.model, prob.op, rate_hz=prob.rate_hz, horizon=prob.horizon, shots=(0.06,),
-               pulse=prob.pulse, recoil_input=prob.recoil_input)
+               pulse=prob.pulse, recoil_input=prob.recoil_input, weights=prob.weights())
     return prob, ctrl, 0.03
 
 

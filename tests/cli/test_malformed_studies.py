@@ -38,6 +38,8 @@ EXPECTED = {
     "24_plant_not_table.toml": "plant: must be a table",
     "25_zero_inertia.toml": "plant.params.I: must be > 0",
     "26_controller_without_kind.toml": "controller.kind: missing (give one of pid, pd,",
+    "27_negative_station_bound.toml": "requirements.station_m: must be > 0",
+    "28_unknown_requirement.toml": "requirements.station: unknown key",
 }
 
 

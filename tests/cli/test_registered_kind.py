@@ -95,7 +95,8 @@ def test_run_exports_and_rebuilds_the_registered_kind(tmp_path, capsys):
     assert designs[NAME]["status"] == "ok" and designs[NAME]["peak_deviation_deg"] > 0
     assert designs["broken"]["status"] == "failed"
     assert designs["broken"]["error"] == "RuntimeError: deliberately broken design"
-    assert designs["burst-broken"]["status"] == "failed: burst"
+    # the firing-rate search flies bursts too
+    assert designs["burst-broken"]["status"] == "failed: burst, firing rate"
     assert "deliberately broken burst" in designs["burst-broken"]["error"]
     # The single shot of the design whose burst failed still ran, and is reported.
     assert designs["burst-broken"]["peak_deviation_deg"] == designs[NAME]["peak_deviation_deg"]

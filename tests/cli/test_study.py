@@ -164,3 +164,16 @@ def test_bad_state_feedback_settings(settings, message):
         study = load_study(None, settings)
         model = build_plant(study)
         build_controller(study, model, operating_point(model))
+
+
+def test_requirements_default_and_follow_the_scenarios_recovery_tolerance():
+    study = load_study(None)
+    assert study.requirements.as_dict() == {"exit_tol_deg": 0.05, "station_m": 0.3,
+                                            "max_tilt_deg": 20.0, "recovery_tol_deg": 0.5}
+    tighter = load_study(None, ("scenario.recovery_tol_deg=0.2", "requirements.station_m=0.5"))
+    assert tighter.requirements.recovery_tol_deg == 0.2
+    assert tighter.requirements.station_m == 0.5
+    own = load_study(None, ("scenario.recovery_tol_deg=0.2", "requirements.recovery_tol_deg=1"))
+    assert own.requirements.recovery_tol_deg == 1.0
+    with pytest.raises(StudyError, match="requirements.max_tilt_deg: must be a number"):
+        load_study(None, ('requirements.max_tilt_deg="steep"',))

@@ -199,7 +199,7 @@ def test_a_sweeps_mpc_weights_survive_export_and_rebuild():
     plan = campaign.plan(study, designs=["study-mpc"])
     table = plan.designs["study-mpc"]
     q = np.diag(table.extra["weights"]["Q"])
-    assert q[2] == 1e4 and q[0] == pytest.approx(1 / 30.0 ** 2)  # x keeps its default
+    assert q[2] == 1e4 and q[0] == pytest.approx(1 / 0.07 ** 2)  # x keeps its station default
     assert table.extra["weights"]["aim"] == 5.0
     rebuilt = rebuild(table, build_plant(study), plan.op, study_params=plan.study_params)
     assert rebuilt.gain_table() == table

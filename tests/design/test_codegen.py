@@ -33,12 +33,15 @@ CASES = {
                                   'controller.integral=["x"]', PLANAR_LQR_Q)),
     "place-planar": ("planar3dof", ("controller.kind=place", "controller.poles=[-50,-50,-12,"
                                     "-12,[-4,3],[-4,-3],-2,-2.5]")),
-    "mpc-planar": ("planar3dof", ("controller.kind=mpc", "controller.horizon=20")),
+    # the aim-hold MPC: it saturates the rotors through the shot, so the active-set code runs
+    "mpc-planar": ("planar3dof", ("controller.kind=mpc", "controller.horizon=20",
+                                  'controller.hold="aim"')),
     "pd-quad3d": ("quad3d", ("controller.kind=pd", "controller.saturate=true",
                              "controller.gains={kp=30, kd=8, kp_z=4, kd_z=4}")),
     "lqr-quad3d": ("quad3d", ("controller.kind=lqr",)),
     "place-quad3d": ("quad3d", ("controller.kind=lqr",)),  # placed at the LQR's, damped
-    "mpc-quad3d": ("quad3d", ("controller.kind=mpc", "controller.horizon=12")),
+    "mpc-quad3d": ("quad3d", ("controller.kind=mpc", "controller.horizon=12",
+                              'controller.hold="aim"')),
 }
 
 
@@ -116,6 +119,7 @@ def test_float32_code_tracks_the_float64_controller(case, quad_study_file, tmp_p
 
 def test_mpc_with_trigger_jitter_and_a_burst(tmp_path):
     study = load_study(None, ("controller.kind=mpc", "controller.horizon=20",
+                              'controller.hold="aim"',
                               "scenario.trigger_jitter=0.005", "scenario.t_end=1.6",
                               "scenario.burst={start=0.5, count=3, interval=0.4}",
                               "scenario.shots=[]"))
@@ -130,7 +134,8 @@ def test_mpc_with_trigger_jitter_and_a_burst(tmp_path):
 
 
 def test_iteration_cap_is_honoured_and_the_fallback_taken_and_counted(tmp_path):
-    study = load_study(None, ("controller.kind=mpc", "controller.horizon=20", *SHORT))
+    study = load_study(None, ("controller.kind=mpc", "controller.horizon=20",
+                              'controller.hold="aim"', *SHORT))
     model = build_plant(study)
     op = operating_point(model)
     ctrl = build_controller(study, model, op)

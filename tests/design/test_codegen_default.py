@@ -33,7 +33,7 @@ def test_default_mpc_code_equals_python_through_the_main_job_scenarios(default_m
     study, model, op, scenarios, factory, code, library = default_mpc
     scenario = getattr(scenarios, which)
     reference = factory(tuple(scenario.shots), scenario.trigger_jitter)
-    assert code.meta["horizon"] == 60 and code.meta["phases"] > 100
+    assert code.meta["horizon"] == 60 and code.meta["phases"] > 60  # station-keeping: 65
     compiled = CompiledController(code, reference, library=library, shots=scenario.shots)
     shadow = ShadowedController(compiled, u_min=model.u_min, u_max=model.u_max)
     judging = build_judging(study)

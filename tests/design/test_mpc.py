@@ -40,7 +40,12 @@ def state(**values):
     return x
 
 
+AIM = mpc_weights(PLANAR, "aim")
+
+
 def preview(**kw):
+    """The aim-hold preview MPC (what these tests compare with and without preview)."""
+    kw.setdefault("weights", AIM)
     return mpc(PLANAR, OP, rate_hz=RATE, horizon=kw.pop("horizon", 60), shots=(SHOT,),
                pulse=PISTOL, recoil_input=B, **kw)
 
@@ -115,7 +120,7 @@ def test_late_trigger_with_jitter_planning_stays_better_than_lqr():
     sc = scenario(trigger_jitter=0.005, seed=0)
     assert sc.shot_events()[0].fired - SHOT > 0.004
     planned = evaluate(PLANAR, preview(jitter=0.005), sc, trim_u=OP.u).metrics().as_dict()
-    weights = mpc_weights(PLANAR)
+    weights = AIM
     base = evaluate(PLANAR, lqr(PLANAR, OP, Q=weights.Q, R=weights.R, rate_hz=RATE), sc,
                     trim_u=OP.u).metrics().as_dict()
     assert planned["peak_deviation_deg"] < base["peak_deviation_deg"] / 2

@@ -297,9 +297,10 @@ def full_grid(results) -> dict:
 
 def test_markdown_leads_with_the_verdict_and_the_comparison(results, markdown):
     headings = re.findall(r"^(#+) (.*)$", markdown, flags=re.MULTILINE)
-    assert [text for _, text in headings[:3]] == [
-        "Recoil mitigation: design comparison, planar3dof", "Verdict", "Comparison of designs"]
-    assert [level for level, _ in headings[:3]] == ["#", "##", "##"]
+    assert [text for _, text in headings[:4]] == [
+        "Recoil mitigation: design comparison, planar3dof", "Verdict",
+        "Requirements and firing rate", "Comparison of designs"]
+    assert [level for level, _ in headings[:4]] == ["#", "##", "##", "##"]
     # Then the figures of the response, before the study, the linear model and the tuning.
     order = [text for _, text in headings]
     assert order.index("Response through the shot") < order.index("Study summary")

@@ -1,0 +1,187 @@
+r"""The physical limit of a burst that keeps station: the yardstick of the firing rate.
+
+Where :mod:`recoilctl.ocp.limit` asks how still the barrel can be held through a shot, this
+problem asks what a station-keeping burst needs: :math:`n` known shots at :math:`t_i`,
+every exit on aim, the vehicle back on its station and level enough, and nothing else asked
+of the pointing between shots. On the nonlinear plant, with the controller's sample rate
+and zero-order hold and the actuator bounds,
+
+.. math::
+    \min_{u_0..u_{K-1},\,r}\;& r + w_u \int \big\|(u - u^*) / (u_\max - u_\min)\big\|^2 dt \\
+    \text{s.t.}\;& |\alpha(t^e_i) - \alpha_{aim}| \le \epsilon_e, \quad t^e_i = t_i + T \\
+    & \|p(t_j) - p(t_0)\| \le r, \qquad |\theta(t_j)| \le \bar\theta
+        \quad \forall t_j \\
+    & |\alpha(t_f) - \alpha_{aim}| \le \epsilon_r,\qquad
+      |\dot\alpha(t_f)| \le \dot\epsilon_r \\
+    & \dot x = f(x, u, b R(t), p),\; x(t_0) = x^*,\; u_\min \le u_k \le u_\max
+
+with :math:`\alpha` the aim angle (:attr:`~recoilctl.ocp.model.PlantModel.aim`),
+:math:`\theta` the vehicle's pitch (its tilt), :math:`p` the position states and
+:math:`t_j` the nodes (every output sample). The exit attitude is interpolated linearly
+between output samples, as the metrics do. The terminal conditions stand in for the
+requirement that the vehicle settles after the burst: at the end of the horizon the aim is
+within :math:`\epsilon_r` and still. The optimum :math:`r^*` is the smallest station
+excursion any controller can keep through the burst under these bounds: the burst is
+feasible for a station bound :math:`\bar r` when :math:`r^* \le \bar r`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+
+from recoilctl.ocp.limit import POSITION_STATES, interp_weights
+from recoilctl.ocp.model import PlantModel
+from recoilctl.ocp.recoil import Pulse
+from recoilctl.ocp.transcription import TranscriptionSettings, multiple_shooting, shooting_grid
+from recoilctl.ocp.trim import OperatingPoint
+
+INSIDE = 1.0 - 1e-4
+"""Each bound is imposed this fraction of its value, so that an optimum converged to IPOPT's
+tolerance meets the bound itself when the figures are measured."""
+
+
+@dataclass(frozen=True)
+class StationBurst:
+    """The optimum of a station-keeping burst (module docstring).
+
+    Parameters
+    ----------
+    shots : tuple of float
+        Shot times [s].
+    station_excursion_m : float
+        :math:`r^*` [m] at the nodes.
+    exit_error_deg : float
+        Worst exit error of the optimum [deg].
+    max_tilt_deg : float
+        Largest :math:`|\\theta|` [deg].
+    status : str
+        IPOPT's return status.
+    success : bool
+        Whether IPOPT converged.
+    solve_time_s : float
+        Wall time [s].
+    t : numpy.ndarray
+        Node times [s].
+    x : numpy.ndarray
+        Node states ``(N + 1, nx)``.
+    """
+
+    shots: tuple[float, ...]
+    station_excursion_m: float
+    exit_error_deg: float
+    max_tilt_deg: float
+    status: str
+    success: bool
+    solve_time_s: float
+    t: np.ndarray
+    x: np.ndarray
+
+
+def station_burst(model: PlantModel, op: OperatingPoint, *, pulse: Pulse,
+                  recoil_input: np.ndarray, shots: Sequence[float], settle: float,
+                  rate_hz: float, exit_tol_deg: float, max_tilt_deg: float,
+                  recovery_tol_deg: float, recovery_tol_rate_deg_s: float,
+                  output_dt: float = 1e-3, effort_weight: float = 0.01,
+                  settings: TranscriptionSettings = TranscriptionSettings()) -> StationBurst:
+    """Solve the station-keeping burst (module docstring) from trim at ``0.25 s`` before the
+    first shot (a controller sample) to ``settle`` after the last.
+
+    Parameters
+    ----------
+    model, op : PlantModel, OperatingPoint
+        Planar plant (one aim angle and a pitch ``theta``) and its hover trim.
+    pulse, recoil_input
+        The recoil pulse and its disturbance direction.
+    shots : sequence of float
+        Shot times [s], increasing, on the controller's sample grid.
+    settle : float
+        Horizon after the last shot [s].
+    rate_hz : float
+        Controller sample rate [Hz].
+    exit_tol_deg, max_tilt_deg, recovery_tol_deg, recovery_tol_rate_deg_s : float
+        :math:`\\epsilon_e`, :math:`\\bar\\theta`, :math:`\\epsilon_r` [deg] and
+        :math:`\\dot\\epsilon_r` [deg/s].
+    output_dt : float
+        Node spacing [s].
+    effort_weight : float
+        :math:`w_u` [m].
+    settings : TranscriptionSettings
+        Discretisation and solver options.
+
+    Raises
+    ------
+    ValueError
+        For a plant without one aim angle, a pitch and position states, or shots out of
+        order.
+    """
+    names = model.state_names()
+    if len(model.aim) != 1 or "theta" not in names:
+        raise ValueError(f"the station-keeping burst needs a planar plant with a pitch "
+                         f"(one aim angle); {model.name} aims {', '.join(model.aim)}")
+    shots = tuple(float(t) for t in shots)
+    if not shots or any(b <= a for a, b in zip(shots, shots[1:])):
+        raise ValueError(f"shots must be a non-empty increasing sequence (got {shots!r})")
+    t0 = max(0.0, np.floor((shots[0] - 0.25) * rate_hz + 1e-9) / rate_hz)
+    t_end = np.ceil((shots[-1] + settle) * rate_hz - 1e-9) / rate_hz
+    n_out = int(np.floor(t_end / output_dt + 1e-9))
+    outputs = np.round(np.arange(n_out + 1) * output_dt, 12)
+    outputs = outputs[outputs >= t0 - 1e-12]
+    opti = ca.Opti()
+    grid = shooting_grid(t0, t_end, rate_hz=rate_hz, fired=shots, pulse=pulse, extra=outputs,
+                         settings=settings)
+    sh = multiple_shooting(opti, model, grid, x0=op.x, pulse=pulse, recoil_input=recoil_input)
+    X, U = sh.X, sh.U
+    aim = model.state_index(model.aim[0])
+    aim0 = float(op.x[aim])
+
+    def at(row: int, t: float) -> ca.MX:
+        return sum(w * X[row, grid.node(tj)] for tj, w in interp_weights(outputs, t))
+
+    exits = ca.vertcat(*[at(aim, ts + pulse.duration) - aim0 for ts in shots])
+    tol = np.radians(exit_tol_deg) * INSIDE
+    opti.subject_to(opti.bounded(-tol, exits, tol))
+    nodes = [grid.node(tj) for tj in outputs]
+    tilt = np.radians(max_tilt_deg) * INSIDE
+    opti.subject_to(opti.bounded(-tilt, X[model.state_index("theta"), nodes], tilt))
+    pos = [model.state_index(p) for p in POSITION_STATES if p in names]
+    r = opti.variable()
+    opti.subject_to(r >= 0)
+    moved = X[pos, nodes] - ca.repmat(ca.DM(np.asarray(op.x)[pos]), 1, len(nodes))
+    opti.subject_to(ca.sum1(moved**2) <= r**2)
+    rec = np.radians(recovery_tol_deg) * INSIDE
+    opti.subject_to(opti.bounded(-rec, X[aim, -1] - aim0, rec))
+    rate_name = f"{model.aim[0]}_dot"
+    if rate_name in names:
+        still = np.radians(recovery_tol_rate_deg_s) * INSIDE
+        opti.subject_to(opti.bounded(-still, X[model.state_index(rate_name), -1], still))
+    span = np.asarray(model.u_max, float) - np.asarray(model.u_min, float)
+    held = np.diff(np.append(grid.samples, t_end))
+    du = (U - ca.repmat(ca.DM(op.u), 1, U.shape[1])) / ca.repmat(ca.DM(span), 1, U.shape[1])
+    opti.minimize(r + effort_weight * ca.sum2(ca.sum1(du**2) * ca.DM(held).T))
+    opti.set_initial(X, np.repeat(np.asarray(op.x)[:, None], grid.n + 1, axis=1))
+    opti.set_initial(U, np.repeat(np.asarray(op.u)[:, None], len(grid.samples), axis=1))
+    opti.set_initial(r, 0.1)
+    opti.solver("ipopt", settings.ipopt_options())
+    start = time.perf_counter()
+    try:
+        value = opti.solve().value
+    except RuntimeError:
+        value = opti.debug.value
+    elapsed = time.perf_counter() - start
+    stats = opti.stats()
+    x = np.asarray(value(X)).reshape(model.nx, -1).T
+    rows = [grid.node(tj) for tj in outputs]
+    return StationBurst(
+        shots=shots,
+        station_excursion_m=float(np.max(np.linalg.norm(x[np.ix_(rows, pos)]
+                                                        - np.asarray(op.x)[pos], axis=1))),
+        exit_error_deg=float(np.degrees(np.max(np.abs(np.atleast_1d(
+            np.asarray(value(exits)).ravel()))))),
+        max_tilt_deg=float(np.degrees(np.max(np.abs(x[rows, model.state_index("theta")])))),
+        status=str(stats["return_status"]), success=bool(stats["success"]),
+        solve_time_s=elapsed, t=grid.t, x=x)
