@@ -21,7 +21,7 @@ BOUNDS = dict(exit_tol_deg=0.05, max_tilt_deg=20.0, recovery_tol_deg=0.5,
 def solve(shots, **kw):
     return station_burst(MODEL, OP, pulse=PISTOL, recoil_input=recoil_input(MODEL, offset=0.05),
                          shots=shots, settle=kw.pop("settle", 0.5), rate_hz=250.0,
-                         output_dt=2e-3, **BOUNDS, **kw)
+                         output_dt=4e-3, **BOUNDS, **kw)
 
 
 @pytest.fixture(scope="module")
@@ -30,10 +30,10 @@ def single():
 
 
 def test_burst_far_apart_is_the_single_shot_twice(single):
-    """1.6 s between shots: the first shot's excursion has settled (the single shot's optimum
+    """1.2 s between shots: the first shot's excursion has settled (the single shot's optimum
     holds its station within the bound long before), so the burst's optimum is the single
-    shot's, to the solver's tolerance."""
-    pair = solve((0.5, 2.1))
+    shot's, to the solver's tolerance (nodes on the 4 ms controller samples)."""
+    pair = solve((0.5, 1.7))
     assert single.success and pair.success
     assert pair.station_excursion_m == pytest.approx(single.station_excursion_m, rel=0.02,
                                                      abs=1e-3)
@@ -46,7 +46,7 @@ def test_burst_far_apart_is_the_single_shot_twice(single):
 
 def test_a_tighter_tilt_bound_costs_station(single):
     tight = station_burst(MODEL, OP, pulse=PISTOL, recoil_input=recoil_input(MODEL, offset=0.05),
-                          shots=(0.5,), settle=0.5, rate_hz=250.0, output_dt=2e-3,
+                          shots=(0.5,), settle=0.5, rate_hz=250.0, output_dt=4e-3,
                           **dict(BOUNDS, max_tilt_deg=5.0))
     assert tight.success and tight.max_tilt_deg <= 5.0
     assert tight.station_excursion_m > single.station_excursion_m
