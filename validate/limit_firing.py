@@ -62,14 +62,13 @@ def limit_firing_interval(model: PlantModel, op: OperatingPoint, *, pulse: Pulse
                             max_tilt_deg=r.max_tilt_deg, recovery_tol_deg=r.recovery_tol_deg,
                             recovery_tol_rate_deg_s=tol_rate_deg_s, output_dt=output_dt,
                             settings=settings)
-        out = judged(r, exit_error_deg=sol.exit_error_deg,
-                     station_excursion_m=sol.station_excursion_m,
-                     max_tilt_deg=sol.max_tilt_deg, recovered=sol.success)
-        if sol.success:
-            return out
-        return BurstCheck(exit_error_deg=out.exit_error_deg,
-                          station_excursion_m=out.station_excursion_m,
-                          max_tilt_deg=out.max_tilt_deg, recovered=False,
-                          misses=(f"IPOPT: {sol.status}",))
+        if not sol.success:
+            return BurstCheck(exit_error_deg=sol.exit_error_deg,
+                              station_excursion_m=sol.station_excursion_m,
+                              max_tilt_deg=sol.max_tilt_deg, recovered=False,
+                              misses=(f"IPOPT: {sol.status}",))
+        return judged(r, exit_error_deg=sol.exit_error_deg,
+                      station_excursion_m=sol.station_excursion_m,
+                      max_tilt_deg=sol.max_tilt_deg, recovered=True)
 
     return firing_interval(fly, rate_hz=rate_hz, search=search)

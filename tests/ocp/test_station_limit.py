@@ -10,6 +10,9 @@ from recoilctl.ocp.launcher import preset
 from recoilctl.ocp.mount import recoil_input
 from recoilctl.ocp.station_limit import station_burst
 from recoilctl.ocp.trim import operating_point
+from recoilctl.validate.firing import FiringSearch
+from recoilctl.validate.limit_firing import limit_firing_interval
+from recoilctl.validate.requirements import Requirements
 
 MODEL = planar3dof.build()
 OP = operating_point(MODEL)
@@ -58,3 +61,18 @@ def test_three_axis_plants_are_refused():
         station_burst(model, operating_point(model), pulse=PISTOL,
                       recoil_input=recoil_input(model), shots=(0.5,), settle=0.5,
                       rate_hz=250.0, **BOUNDS)
+
+
+def test_the_limits_firing_interval_is_the_shortest_feasible_burst():
+    """Two 2-shot bursts, 0.6 s and 0.2 s apart: the wider one keeps station easily, the
+    closer one needs more; the search reports the shortest that meets the requirements."""
+    search = FiringSearch(shots=2, shortest_s=0.2, longest_s=0.6, resolution_s=0.4)
+    f = limit_firing_interval(MODEL, OP, pulse=PISTOL,
+                              recoil_input=recoil_input(MODEL, offset=0.05), first_shot=0.5, rate_hz=250.0, requirements=Requirements(),
+                              search=search, output_dt=4e-3)
+    (wide, at_wide), (close, at_close) = f.evaluations
+    assert (wide, close) == (0.6, 0.2)
+    assert at_wide.meets and at_close.station_excursion_m > at_wide.station_excursion_m
+    assert f.interval_s == (0.2 if at_close.meets else 0.6)
+    for _, c in f.evaluations:
+        assert c.exit_error_deg <= 0.05 and c.max_tilt_deg <= 20.0
