@@ -224,6 +224,16 @@ def interp_weights(times: np.ndarray, at: float) -> list[tuple[float, float]]:
     return [(times[j], 1.0 - w), (times[j + 1], w)]
 
 
+def effort(model: PlantModel, op: OperatingPoint, sh: Shooting, t_end: float) -> ca.MX:
+    """Normalised control effort :math:`\\int \\|(u - u^*) / (u_\\max - u_\\min)\\|^2 dt` [s]
+    of the held commands up to ``t_end``."""
+    span = np.asarray(model.u_max, float) - np.asarray(model.u_min, float)
+    held = np.diff(np.append(sh.grid.samples, t_end))
+    n = sh.U.shape[1]
+    du = (sh.U - ca.repmat(ca.DM(op.u), 1, n)) / ca.repmat(ca.DM(span), 1, n)
+    return ca.sum2(ca.sum1(du**2) * ca.DM(held).T)
+
+
 def _build(opti: ca.Opti, model: PlantModel, op: OperatingPoint, problem: LimitProblem,
            settings: TranscriptionSettings) -> tuple[Shooting, dict[str, ca.MX]]:
     """Add the transcription, measures and objective of ``problem`` to ``opti``."""
@@ -267,10 +277,7 @@ def _build(opti: ca.Opti, model: PlantModel, op: OperatingPoint, problem: LimitP
     if not problem.preview:
         frozen = np.flatnonzero(grid.samples <= problem.shots[0] + 1e-12).tolist()
         opti.subject_to(U[:, frozen] == ca.repmat(ca.DM(op.u), 1, len(frozen)))
-    span = np.asarray(model.u_max, float) - np.asarray(model.u_min, float)
-    held = np.diff(np.append(grid.samples, problem.t_end))
-    du = (U - ca.repmat(ca.DM(op.u), 1, U.shape[1])) / ca.repmat(ca.DM(span), 1, U.shape[1])
-    objective += problem.effort_weight * ca.sum2(ca.sum1(du**2) * ca.DM(held).T)
+    objective += problem.effort_weight * effort(model, op, sh, problem.t_end)
     opti.minimize(objective)
     return sh, {"objective": objective, "exits": exits, "judged": err}
 

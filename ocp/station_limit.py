@@ -34,7 +34,7 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
-from recoilctl.ocp.limit import POSITION_STATES, interp_weights
+from recoilctl.ocp.limit import POSITION_STATES, effort, interp_weights
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.recoil import Pulse
 from recoilctl.ocp.transcription import TranscriptionSettings, multiple_shooting, shooting_grid
@@ -159,10 +159,7 @@ def station_burst(model: PlantModel, op: OperatingPoint, *, pulse: Pulse,
     if rate_name in names:
         still = np.radians(recovery_tol_rate_deg_s) * INSIDE
         opti.subject_to(opti.bounded(-still, X[model.state_index(rate_name), -1], still))
-    span = np.asarray(model.u_max, float) - np.asarray(model.u_min, float)
-    held = np.diff(np.append(grid.samples, t_end))
-    du = (U - ca.repmat(ca.DM(op.u), 1, U.shape[1])) / ca.repmat(ca.DM(span), 1, U.shape[1])
-    opti.minimize(r + effort_weight * ca.sum2(ca.sum1(du**2) * ca.DM(held).T))
+    opti.minimize(r + effort_weight * effort(model, op, sh, t_end))
     opti.set_initial(X, np.repeat(np.asarray(op.x)[:, None], grid.n + 1, axis=1))
     opti.set_initial(U, np.repeat(np.asarray(op.u)[:, None], len(grid.samples), axis=1))
     opti.set_initial(r, 0.1)
