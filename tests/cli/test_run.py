@@ -106,12 +106,19 @@ def test_compare_shows_what_changed(default_run, tmp_path, capsys):
     other.mkdir()
     metrics = json.loads((out / "metrics.json").read_text())
     metrics["designs"]["lqr"]["peak_deviation_deg"] += 1.0
+    metrics["designs"]["lqr"]["burst"]["max_tilt_deg"] += 2.0
+    metrics["designs"]["lqr"]["requirements"]["meets"] = True
+    metrics["designs"]["lqr"]["controller"] = {"solve_time_median_us": 1.0}  # timing: not a change
     metrics["designs"].pop("place")
     (other / "metrics.json").write_text(json.dumps(metrics))
     assert cli.main(["compare", str(out), str(other), "--json"]) == 0
     diff = json.loads(capsys.readouterr().out)
     assert diff["removed"] == ["place"] and diff["added"] == []
-    assert diff["changed"]["lqr"]["peak_deviation_deg"]["change"] == pytest.approx(1.0)
+    lqr = diff["changed"]["lqr"]
+    assert lqr["peak_deviation_deg"]["change"] == pytest.approx(1.0)
+    assert lqr["burst.max_tilt_deg"]["change"] == pytest.approx(2.0)
+    assert lqr["requirements.meets"] == {"a": False, "b": True}
+    assert set(lqr) == {"peak_deviation_deg", "burst.max_tilt_deg", "requirements.meets"}
     assert list(diff["changed"]) == ["lqr"]
 
 
