@@ -1,9 +1,9 @@
 """The main job: a study in, every design compared on the nonlinear model, one typed result out.
 
 trim -> linear analysis (transfer functions, second-order fits) -> the thesis's analogy
-tuning -> every candidate design (:func:`recoilctl.build.design_candidates`) -> the
-physical-limit OCP -> nonlinear validation of each design (single shot, trigger delays, a
-burst) -> the verdict -> with ``campaign``, the robustness campaign
+tuning -> every candidate design (:func:`recoilctl.build.design_candidates`) -> nonlinear
+validation of each design (single shot, trigger delays, a burst, the firing interval) and,
+beside it in the same workers, the physical-limit OCPs -> the verdict -> with ``campaign``, the robustness campaign
 (:mod:`recoilctl.robustness`). :func:`run` returns a :class:`RunResult`, which serialises to
 the run folder's ``results.json`` and ``metrics.json`` (:mod:`recoilctl.records` writes the
 folder). Nothing here reads or writes a file.
@@ -35,7 +35,7 @@ from recoilctl.robustness import Robustness, assess
 from recoilctl.study import Study, StudyError, study_as_dict
 from recoilctl.validate.firing import FiringInterval, FiringSearch
 from recoilctl.validate.limit_firing import limit_firing_interval
-from recoilctl.validate.run import JITTERS_MS, DesignResult, RunScenarios, validate_designs
+from recoilctl.validate.run import JITTERS_MS, DesignResult, RunScenarios, validate_beside
 from recoilctl.validate.scenario import Scenario
 from recoilctl.validate.verdict import Verdict, verdict
 from recoilctl.version import __version__
@@ -338,13 +338,14 @@ def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = 
                 tuning = analogy_tuning(tuned_study, model, op)
             candidates = select(design_candidates(
                 study, model, op, tuned=dict(tuning.gains) if tuning else None), designs)
-            results = validate_designs(
+            # The physical-limit OCPs run beside the designs, in the same workers.
+            results, limit = validate_beside(
                 model, op, candidates, scenarios, build_judging(study),
                 launcher_direction=launcher_direction(study),
-                progress=(lambda name: stage(f"design {name}")) if progress else None,
-                workers=workers)
-            stage("physical limit")
-            limit = physical_limit_of(study, model, op, scenarios.single, firing=not quick)
+                progress=(lambda name: stage(name if name.startswith("physical limit")
+                                             else f"design {name}")) if progress else None,
+                workers=workers, beside=lambda: physical_limit_of(
+                    study, model, op, scenarios.single, firing=not quick))
             robust = None
             if campaign:
                 stage(f"campaign of {campaign} samples")

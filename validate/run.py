@@ -344,19 +344,38 @@ def validate_designs(model: PlantModel, op: OperatingPoint,
     as in one process); ``progress`` is then told of each design as it finishes. The results
     keep the order of ``designs``.
     """
-    job = _Job(model, op, designs, scenarios, judging, launcher_direction)
-    done: dict[str, DesignResult] = {}
+    return validate_beside(model, op, designs, scenarios, judging,
+                           launcher_direction=launcher_direction, progress=progress,
+                           workers=workers)[0]
+
+
+def validate_beside(model: PlantModel, op: OperatingPoint,
+                    designs: Mapping[str, DesignFactory], scenarios: RunScenarios,
+                    judging: Judging, *,
+                    launcher_direction: tuple[float, float, float] | None = None,
+                    progress: Callable[[str], None] | None = None, workers: int = 1,
+                    beside: Callable[[], Any] | None = None
+                    ) -> tuple[dict[str, DesignResult], Any]:
+    """:func:`validate_designs`, with one more job ``beside`` (the physical-limit OCP) run in
+    the same workers, first, as the longest job: ``(designs' results, beside's result)``
+    (None without ``beside``). Its result must be picklable."""
+    job = _Job(model, op, designs, scenarios, judging, launcher_direction, beside)
+    items: list[str | None] = ([None] if beside is not None else []) + list(designs)
+    done: dict[str | None, Any] = {}
     if workers <= 1:
-        for name in designs:
+        with watching() as interrupted:
+            for name in items:
+                if progress:
+                    progress(name if name is not None else "physical limit")
+                done[name] = _task(job, name)
+                stop_if(interrupted)  # a solver of the last job may have swallowed one
+    else:
+        for name, result in fork_map(_task, job, items, workers=workers):
             if progress:
-                progress(name)
-            done[name] = _judge(job, name)
-        return done
-    for name, result in fork_map(_judge, job, list(designs), workers=workers):
-        if progress:
-            progress(f"{name} done ({len(done) + 1} of {len(designs)})")
-        done[name] = result
-    return {name: done[name] for name in designs}
+                label = name if name is not None else "physical limit"
+                progress(f"{label} done ({len(done) + 1} of {len(items)})")
+            done[name] = result
+    return {name: done[name] for name in designs}, done.get(None)
 
 
 @dataclass(frozen=True)
@@ -367,8 +386,12 @@ class _Job:
     scenarios: RunScenarios
     judging: Judging
     launcher_direction: tuple[float, float, float] | None
+    beside: Callable[[], Any] | None = None
 
 
-def _judge(job: _Job, name: str) -> DesignResult:
+def _task(job: _Job, name: str | None) -> Any:
+    """The design ``name`` judged, or (``None``) the job beside."""
+    if name is None:
+        return job.beside()
     return evaluate_design(job.model, job.op, job.designs[name], job.scenarios, job.judging,
                            launcher_direction=job.launcher_direction)
