@@ -1,12 +1,12 @@
 """The main job: a study in, every design compared on the nonlinear model, one typed result out.
 
-trim -> linear analysis (transfer functions, second-order fits) -> the thesis's analogy
-tuning -> every candidate design (:func:`recoilctl.build.design_candidates`) -> nonlinear
-validation of each design (single shot, trigger delays, a burst, the firing interval) and,
-beside it in the same workers, the physical-limit OCPs -> the verdict -> with ``campaign``, the robustness campaign
-(:mod:`recoilctl.robustness`). :func:`run` returns a :class:`RunResult`, which serialises to
-the run folder's ``results.json`` and ``metrics.json`` (:mod:`recoilctl.records` writes the
-folder). Nothing here reads or writes a file.
+trim -> linear analysis (transfer functions, second-order fits) -> the thesis's analogy tuning
+-> every candidate design (:func:`recoilctl.build.design_candidates`) -> nonlinear validation of
+each design (single shot, trigger delays, a burst, the firing interval) and, beside it in the
+same workers, the physical-limit OCPs -> the verdict -> with ``campaign``, the robustness
+campaign (:mod:`recoilctl.robustness`). :func:`run` returns a :class:`RunResult`, which
+serialises to the run folder's ``results.json`` and ``metrics.json`` (:mod:`recoilctl.records`
+writes the folder). Nothing here reads or writes a file.
 """
 
 from __future__ import annotations

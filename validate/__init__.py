@@ -18,7 +18,7 @@ from recoilctl.validate.simulate import SimulationError
 from recoilctl.validate.trajectory import Trajectory
 
 __all__ = ["BurstStatistics", "DesignResult", "Evaluation", "Figures", "Judging", "Metrics",
-           "Requirements", "RunScenarios", "Scenario", "ShotEvent", "ShotMetrics", "SimulationError",
-           "Summary", "Trajectory", "Verdict", "burst_statistics", "confirm_nonlinear",
-           "confirm_tuning", "evaluate_design", "shot_metrics", "summary", "validate_designs",
-           "verdict"]
+           "Requirements", "RunScenarios", "Scenario", "ShotEvent", "ShotMetrics",
+           "SimulationError", "Summary", "Trajectory", "Verdict", "burst_statistics",
+           "confirm_nonlinear", "confirm_tuning", "evaluate_design", "shot_metrics", "summary",
+           "validate_designs", "verdict"]

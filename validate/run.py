@@ -1,12 +1,13 @@
 """The main job's validation stage: every design through the same scenarios, one typed result.
 
 Each design is built, checked for closed-loop stability (designs with a closed-form law), and
-simulated on the nonlinear model through a single shot (at several trigger delays) and a
-burst, which is held to the requirements (:mod:`recoilctl.validate.requirements`: station,
-tilt, exit errors, settling) and gives the aim correction; then its firing interval is
-searched (:mod:`recoilctl.validate.firing`). A design that fails to build, is unstable or fails in simulation is recorded with its
-reason and does not stop the others; a design is ``ok`` only if every scenario it is judged on
-ran. An interrupt (Ctrl-C) is never recorded as a design's failure: it stops the job.
+simulated on the nonlinear model through a single shot (at several trigger delays) and a burst,
+which is held to the requirements (:mod:`recoilctl.validate.requirements`: station, tilt, exit
+errors, settling) and gives the aim correction; then its firing interval is searched
+(:mod:`recoilctl.validate.firing`). A design that fails to build, is unstable or fails in
+simulation is recorded with its reason and does not stop the others; a design is ``ok`` only if
+every scenario it is judged on ran. An interrupt (Ctrl-C) is never recorded as a design's
+failure: it stops the job.
 """
 
 from __future__ import annotations

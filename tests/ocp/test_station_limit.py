@@ -68,8 +68,9 @@ def test_the_limits_firing_interval_is_the_shortest_feasible_burst():
     closer one needs more; the search reports the shortest that meets the requirements."""
     search = FiringSearch(shots=2, shortest_s=0.2, longest_s=0.6, resolution_s=0.4)
     f = limit_firing_interval(MODEL, OP, pulse=PISTOL,
-                              recoil_input=recoil_input(MODEL, offset=0.05), first_shot=0.5, rate_hz=250.0, requirements=Requirements(),
-                              search=search, output_dt=4e-3)
+                              recoil_input=recoil_input(MODEL, offset=0.05), first_shot=0.5,
+                              rate_hz=250.0, requirements=Requirements(), search=search,
+                              output_dt=4e-3)
     (wide, at_wide), (close, at_close) = f.evaluations
     assert (wide, close) == (0.6, 0.2)
     assert at_wide.meets and at_close.station_excursion_m > at_wide.station_excursion_m

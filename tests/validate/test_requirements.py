@@ -185,7 +185,8 @@ def test_verdict_ranks_by_firing_interval_then_exit_error_among_designs_meeting_
     assert v.ranking == ("fast", "fast-but-worse", "slow")
     assert v.misses == {"drifts": ("station excursion 0.5 m > 0.3 m",),
                         "broken": ("failed: burst (boom)",)}
-    assert f"{designs['fast'].firing.interval_s:.3f} s" in v.text and "drifts: station excursion 0.5 m > 0.3 m" in v.text
+    assert f"{designs['fast'].firing.interval_s:.3f} s" in v.text
+    assert "drifts: station excursion 0.5 m > 0.3 m" in v.text
     nobody = verdict({"drifts": designs["drifts"]}, Requirements())
     assert nobody.best is None and nobody.ranking == ()
     assert nobody.text.startswith("No design meets the requirements")
