@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import casadi as ca
 import numpy as np
@@ -51,6 +51,14 @@ POSITION_STATES = ("x", "y", "z")
 """Position states whose excursion the problem measures (as ``validate.metrics`` does)."""
 
 _RESOLUTION = 12
+
+
+def output_times(t_start: float, t_end: float, output_dt: float) -> np.ndarray:
+    """The simulator's output times (every ``output_dt`` from 0) in ``[t_start, t_end]`` [s]:
+    where the metrics judge a response."""
+    n = int(np.floor(t_end / output_dt + 1e-9))
+    t = np.round(np.arange(n + 1) * output_dt, _RESOLUTION)
+    return t[(t >= t_start - 1e-12) & (t <= t_end + 1e-12)]
 
 
 @dataclass(frozen=True)
@@ -117,9 +125,7 @@ class LimitProblem:
 
     def outputs(self) -> np.ndarray:
         """Output sample times in ``[t_start, t_end]`` [s], on the simulator's grid from 0."""
-        n = int(np.floor(self.t_end / self.output_dt + 1e-9))
-        t = np.round(np.arange(n + 1) * self.output_dt, _RESOLUTION)
-        return t[(t >= self.t_start - 1e-12) & (t <= self.t_end + 1e-12)]
+        return output_times(self.t_start, self.t_end, self.output_dt)
 
     def as_dict(self) -> dict[str, Any]:
         """Plain data for JSON."""
@@ -297,8 +303,8 @@ def _excursion(model: PlantModel, problem: LimitProblem, t: np.ndarray, x: np.nd
     return worst
 
 
-def _guess(opti: ca.Opti, sh: Shooting, op: OperatingPoint,
-           initial: LimitSolution | None) -> None:
+def initial_guess(opti: ca.Opti, sh: Shooting, op: OperatingPoint,
+                  initial: LimitSolution | None = None) -> None:
     """Start from trim, or from an earlier solution interpolated onto this grid."""
     if initial is None:
         opti.set_initial(sh.X, np.repeat(np.asarray(op.x)[:, None], sh.grid.n + 1, axis=1))
@@ -309,6 +315,19 @@ def _guess(opti: ca.Opti, sh: Shooting, op: OperatingPoint,
                                       for col in initial.x.T]))
     k = np.clip(np.searchsorted(initial.t_u, sh.grid.samples + 1e-9, side="right") - 1, 0, None)
     opti.set_initial(sh.U, initial.u[k].T)
+
+
+def solve_ipopt(opti: ca.Opti, settings: TranscriptionSettings
+                ) -> tuple[Callable[[Any], Any], float, dict[str, Any]]:
+    """Solve ``opti`` with IPOPT: ``(value, wall time [s], IPOPT's statistics)``, where
+    ``value`` reads the optimum, or the last iterate when IPOPT did not converge."""
+    opti.solver("ipopt", settings.ipopt_options())
+    start = time.perf_counter()
+    try:
+        value = opti.solve().value
+    except RuntimeError:
+        value = opti.debug.value
+    return value, time.perf_counter() - start, opti.stats()
 
 
 def solve_limit(model: PlantModel, op: OperatingPoint, problem: LimitProblem, *,
@@ -337,16 +356,8 @@ def solve_limit(model: PlantModel, op: OperatingPoint, problem: LimitProblem, *,
     """
     opti = ca.Opti()
     sh, parts = _build(opti, model, op, problem, settings)
-    _guess(opti, sh, op, initial)
-    opti.solver("ipopt", settings.ipopt_options())
-    start = time.perf_counter()
-    try:
-        sol = opti.solve()
-        value = sol.value
-    except RuntimeError:
-        value = opti.debug.value
-    elapsed = time.perf_counter() - start
-    stats = opti.stats()
+    initial_guess(opti, sh, op, initial)
+    value, elapsed, stats = solve_ipopt(opti, settings)
     x = np.asarray(value(sh.X)).reshape(model.nx, -1).T
     u = np.asarray(value(sh.U)).reshape(model.nu, -1).T
     exits = np.abs(np.atleast_1d(np.asarray(value(parts["exits"])).ravel()))

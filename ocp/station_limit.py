@@ -27,14 +27,14 @@ feasible for a station bound :math:`\bar r` when :math:`r^* \le \bar r`.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from typing import Sequence
 
 import casadi as ca
 import numpy as np
 
-from recoilctl.ocp.limit import POSITION_STATES, effort, interp_weights
+from recoilctl.ocp.limit import (POSITION_STATES, effort, initial_guess, interp_weights,
+                                 output_times, solve_ipopt)
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.recoil import Pulse
 from recoilctl.ocp.transcription import TranscriptionSettings, multiple_shooting, shooting_grid
@@ -128,14 +128,12 @@ def station_burst(model: PlantModel, op: OperatingPoint, *, pulse: Pulse,
         raise ValueError(f"shots must be a non-empty increasing sequence (got {shots!r})")
     t0 = max(0.0, np.floor((shots[0] - 0.25) * rate_hz + 1e-9) / rate_hz)
     t_end = np.ceil((shots[-1] + settle) * rate_hz - 1e-9) / rate_hz
-    n_out = int(np.floor(t_end / output_dt + 1e-9))
-    outputs = np.round(np.arange(n_out + 1) * output_dt, 12)
-    outputs = outputs[outputs >= t0 - 1e-12]
+    outputs = output_times(t0, t_end, output_dt)
     opti = ca.Opti()
     grid = shooting_grid(t0, t_end, rate_hz=rate_hz, fired=shots, pulse=pulse, extra=outputs,
                          settings=settings)
     sh = multiple_shooting(opti, model, grid, x0=op.x, pulse=pulse, recoil_input=recoil_input)
-    X, U = sh.X, sh.U
+    X = sh.X
     aim = model.state_index(model.aim[0])
     aim0 = float(op.x[aim])
 
@@ -160,25 +158,16 @@ def station_burst(model: PlantModel, op: OperatingPoint, *, pulse: Pulse,
         still = np.radians(recovery_tol_rate_deg_s) * INSIDE
         opti.subject_to(opti.bounded(-still, X[model.state_index(rate_name), -1], still))
     opti.minimize(r + effort_weight * effort(model, op, sh, t_end))
-    opti.set_initial(X, np.repeat(np.asarray(op.x)[:, None], grid.n + 1, axis=1))
-    opti.set_initial(U, np.repeat(np.asarray(op.u)[:, None], len(grid.samples), axis=1))
+    initial_guess(opti, sh, op)
     opti.set_initial(r, 0.1)
-    opti.solver("ipopt", settings.ipopt_options())
-    start = time.perf_counter()
-    try:
-        value = opti.solve().value
-    except RuntimeError:
-        value = opti.debug.value
-    elapsed = time.perf_counter() - start
-    stats = opti.stats()
+    value, elapsed, stats = solve_ipopt(opti, settings)
     x = np.asarray(value(X)).reshape(model.nx, -1).T
-    rows = [grid.node(tj) for tj in outputs]
     return StationBurst(
         shots=shots,
-        station_excursion_m=float(np.max(np.linalg.norm(x[np.ix_(rows, pos)]
+        station_excursion_m=float(np.max(np.linalg.norm(x[np.ix_(nodes, pos)]
                                                         - np.asarray(op.x)[pos], axis=1))),
         exit_error_deg=float(np.degrees(np.max(np.abs(np.atleast_1d(
             np.asarray(value(exits)).ravel()))))),
-        max_tilt_deg=float(np.degrees(np.max(np.abs(x[rows, model.state_index("theta")])))),
+        max_tilt_deg=float(np.degrees(np.max(np.abs(x[nodes, model.state_index("theta")])))),
         status=str(stats["return_status"]), success=bool(stats["success"]),
         solve_time_s=elapsed, t=grid.t, x=x)

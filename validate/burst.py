@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -22,7 +22,7 @@ from recoilctl.design.controller import Controller
 from recoilctl.ocp.model import PlantModel
 from recoilctl.validate.batch import BatchError, World, simulate_batch
 from recoilctl.validate.evaluate import Judging
-from recoilctl.validate.metrics import shot_metrics
+from recoilctl.validate.metrics import ShotMetrics, shot_metrics
 from recoilctl.validate.requirements import BurstCheck, Requirements, check
 from recoilctl.validate.scenario import Scenario
 from recoilctl.validate.simulate import simulate
@@ -48,6 +48,21 @@ def fly(model: PlantModel, controller: Controller, scenario: Scenario) -> Trajec
         return simulate_batch(model, controller, [World(p=model.p, scenario=scenario)])[0]
     except BatchError:
         return simulate(model, controller, scenario)
+
+
+def burst_check(traj: Trajectory, requirements: Requirements, judging: Judging, *,
+                trim_u: np.ndarray,
+                launcher_direction: tuple[float, float, float] | None = None,
+                shots: Sequence[ShotMetrics] | None = None) -> BurstCheck:
+    """``traj`` held to ``requirements``, its shots judged with the requirement's recovery
+    tolerance (``shots``: the shots already judged with ``judging``, reused when its
+    tolerance is the requirement's)."""
+    if shots is None or judging.tol_deg != requirements.recovery_tol_deg:
+        shots = shot_metrics(traj, trim_u=trim_u, tol_deg=requirements.recovery_tol_deg,
+                             tol_rate_deg_s=judging.tol_rate_deg_s,
+                             pre_window=judging.pre_window,
+                             launcher_direction=launcher_direction)
+    return check(requirements, traj, shots)
 
 
 @dataclass(frozen=True)
@@ -94,8 +109,5 @@ class BurstFlight:
         scenario = burst_at(self.base, shots=self.shots, interval=interval,
                             settle=self.settle, rate_hz=self.rate_hz)
         traj = fly(self.model, self.build(scenario), scenario)
-        rows = shot_metrics(traj, trim_u=self.trim_u, tol_deg=self.requirements.recovery_tol_deg,
-                            tol_rate_deg_s=self.judging.tol_rate_deg_s,
-                            pre_window=self.judging.pre_window,
-                            launcher_direction=self.launcher_direction)
-        return check(self.requirements, traj, rows)
+        return burst_check(traj, self.requirements, self.judging, trim_u=self.trim_u,
+                           launcher_direction=self.launcher_direction)

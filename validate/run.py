@@ -29,12 +29,12 @@ from recoilctl.linearize.linear_model import linearize
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.trim import OperatingPoint
 from recoilctl.validate.aim_correction import AimCorrection, aim_correction
-from recoilctl.validate.burst import BurstFlight
+from recoilctl.validate.burst import BurstFlight, burst_check
 from recoilctl.validate.evaluate import Evaluation, Judging, Metrics, evaluate
 from recoilctl.validate.firing import FiringInterval, FiringSearch, firing_interval
-from recoilctl.validate.metrics import Summary, shot_metrics
+from recoilctl.validate.metrics import Summary
 from recoilctl.validate.pattern import BurstStatistics
-from recoilctl.validate.requirements import BurstCheck, Requirements, check
+from recoilctl.validate.requirements import BurstCheck, Requirements
 from recoilctl.validate.scenario import Scenario
 from recoilctl.validate.trajectory import Trajectory
 
@@ -320,15 +320,11 @@ def _burst_result(ev: Evaluation, requirements: Requirements, judging: Judging,
                   launcher_direction: tuple[float, float, float] | None,
                   trim_u: np.ndarray) -> BurstResult:
     """The burst's statistics, exits, requirements check and aim correction."""
-    rows = ev.shots
-    if judging.tol_deg != requirements.recovery_tol_deg:
-        rows = shot_metrics(ev.trajectory, trim_u=trim_u, tol_deg=requirements.recovery_tol_deg,
-                            tol_rate_deg_s=judging.tol_rate_deg_s,
-                            pre_window=judging.pre_window,
-                            launcher_direction=launcher_direction)
     exits = tuple((m.exit_elevation_deg, m.exit_azimuth_deg) for m in ev.shots)
     return BurstResult(statistics=ev.burst, summary=ev.summary, exits=exits,
-                       check=check(requirements, ev.trajectory, rows),
+                       check=burst_check(ev.trajectory, requirements, judging, trim_u=trim_u,
+                                         launcher_direction=launcher_direction,
+                                         shots=ev.shots),
                        aim_correction=aim_correction(exits))
 
 
