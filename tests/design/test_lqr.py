@@ -83,7 +83,8 @@ def test_scalar_discrete_lqr_matches_the_closed_form(a, b, q, r):
     ctrl = scalar(a, b, Q={"x": q}, R={"u": r})
     dt = 1.0 / RATE_HZ
     ad = math.exp(a * dt)
-    bd = b * math.expm1(a * dt) / a if a else b * dt
+    # the a -> 0 limit wherever a T underflows (a subnormal a gives expm1(0) / a = 0)
+    bd = b * math.expm1(a * dt) / a if a * dt else b * dt
     lin = r * (1 - ad * ad) - q * bd * bd
     s = (-lin + math.sqrt(lin * lin + 4 * bd * bd * q * r)) / (2 * bd * bd)
     np.testing.assert_allclose(ctrl.extra["S"], [[s]], rtol=1e-9)
