@@ -28,7 +28,9 @@ window opens (nothing earlier is judged) and the transcription is
 :mod:`recoilctl.ocp.transcription`: commands held per controller sample, an RK4 step per
 output sample and 16 across each pulse. :math:`\theta` is the plant's aim angle
 (:attr:`~recoilctl.ocp.model.PlantModel.aim`: the pitch, or on ``planar6dof`` the sprung
-launcher's angle).
+launcher's angle). On a three-axis plant (``quad3d``) :math:`|\theta - \theta_{aim}|` is the
+angle between the barrel direction and the aim, from the Euler angles
+(:mod:`recoilctl.ocp.aim_error`), and the excursion is in three dimensions.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ from typing import Any, Callable, Sequence
 import casadi as ca
 import numpy as np
 
+from recoilctl.ocp.aim_error import bound_error, error_expression, error_of
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.recoil import Pulse
 from recoilctl.ocp.signals import Signal, index_of
@@ -81,8 +84,9 @@ class LimitProblem:
         How long before each shot its judging window opens [s].
     output_dt : float
         Spacing of the output samples the measures are taken at [s].
-    aim : float
-        Aimed pitch :math:`\\theta_{aim}` [rad].
+    aim : float or tuple of float
+        Aimed attitude :math:`\\theta_{aim}` [rad]: the aim angle, or the Euler angles of the
+        aim on a three-axis plant (a float there stands for all three).
     exit_tol_deg : float or None
         Bound :math:`\\epsilon_e` on every shot's exit pointing error [deg]; None: free.
     excursion_bound_m : float or None
@@ -105,7 +109,7 @@ class LimitProblem:
     rate_hz: float
     pre_window: float = 0.25
     output_dt: float = 1e-3
-    aim: float = 0.0
+    aim: float | tuple[float, ...] = 0.0
     exit_tol_deg: float | None = 0.05
     excursion_bound_m: float | None = None
     position_weight: float = 0.05
@@ -243,9 +247,6 @@ def effort(model: PlantModel, op: OperatingPoint, sh: Shooting, t_end: float) ->
 def _build(opti: ca.Opti, model: PlantModel, op: OperatingPoint, problem: LimitProblem,
            settings: TranscriptionSettings) -> tuple[Shooting, dict[str, ca.MX]]:
     """Add the transcription, measures and objective of ``problem`` to ``opti``."""
-    if len(model.aim) != 1:
-        raise ValueError(f"the physical-limit OCP needs a planar plant (one aim angle); "
-                         f"{model.name} aims {', '.join(model.aim)}")
     outputs = problem.outputs()
     grid = shooting_grid(problem.t_start, problem.t_end, rate_hz=problem.rate_hz,
                          fired=problem.shots, pulse=problem.pulse, extra=outputs,
@@ -257,17 +258,20 @@ def _build(opti: ca.Opti, model: PlantModel, op: OperatingPoint, problem: LimitP
     def at(row: int | list[int], time_s: float) -> ca.MX:
         return sum(w * X[row, grid.node(tj)] for tj, w in interp_weights(outputs, time_s))
 
-    theta = model.state_index(model.aim[0])
+    att = [model.state_index(a) for a in model.aim]
+    aim = np.broadcast_to(np.asarray(problem.aim, dtype=float), (len(att),))
     windows = problem.windows()
     judged = outputs[(outputs >= windows[0][0] - 1e-12) & (outputs <= windows[-1][1] + 1e-12)]
-    err = X[theta, [grid.node(tj) for tj in judged]] - problem.aim
     s = opti.variable()
-    opti.subject_to(opti.bounded(-s, err, s))
-    exits = ca.vertcat(*[at(theta, ts + problem.pulse.duration) - problem.aim
-                         for ts in problem.shots])
+    opti.subject_to(s >= 0)
+    # Away from 0, where the three-axis bound 2 (1 - cos s) has no slope in s.
+    opti.set_initial(s, np.radians(1.0))
+    err = bound_error(opti, model, X[att, [grid.node(tj) for tj in judged]], aim, s)
+    exits = ca.horzcat(*[at(att, ts + problem.pulse.duration) for ts in problem.shots])
     if problem.exit_tol_deg is not None:
-        tol = np.radians(problem.exit_tol_deg)
-        opti.subject_to(opti.bounded(-tol, exits, tol))
+        exits = bound_error(opti, model, exits, aim, np.radians(problem.exit_tol_deg))
+    else:
+        exits = error_expression(model, exits, aim)
     objective = np.degrees(1.0) * s
     if problem.position_weight > 0 or problem.excursion_bound_m is not None:
         pos = [model.state_index(p) for p in POSITION_STATES if p in model.state_names()]
@@ -338,8 +342,8 @@ def solve_limit(model: PlantModel, op: OperatingPoint, problem: LimitProblem, *,
     Parameters
     ----------
     model : PlantModel
-        Nonlinear planar plant: one aim angle (:attr:`PlantModel.aim`, ``theta``; the
-        sprung launcher's ``phi`` on ``planar6dof``).
+        Nonlinear plant: one aim angle (:attr:`PlantModel.aim`, ``theta``; the sprung
+        launcher's ``phi`` on ``planar6dof``) or the Euler angles (``quad3d``).
     op : OperatingPoint
         Trim: the initial state and the command the replay holds outside the span.
     problem : LimitProblem
@@ -359,9 +363,11 @@ def solve_limit(model: PlantModel, op: OperatingPoint, problem: LimitProblem, *,
     initial_guess(opti, sh, op, initial)
     value, elapsed, stats = solve_ipopt(opti, settings)
     x = np.asarray(value(sh.X)).reshape(model.nx, -1).T
-    u = np.asarray(value(sh.U)).reshape(model.nu, -1).T
-    exits = np.abs(np.atleast_1d(np.asarray(value(parts["exits"])).ravel()))
-    judged = np.abs(np.asarray(value(parts["judged"])).ravel())
+    # IPOPT meets the actuator bounds to its tolerance (~1e-8 of their range, scaled): the
+    # commands a replay holds are the bounded ones.
+    u = np.clip(np.asarray(value(sh.U)).reshape(model.nu, -1).T, model.u_min, model.u_max)
+    exits = error_of(model, value(parts["exits"]))
+    judged = error_of(model, value(parts["judged"]))
     return LimitSolution(
         problem=problem, states=model.states, controls=model.controls, t=sh.grid.t, x=x,
         t_u=sh.grid.samples, u=u, trim_u=np.asarray(op.u, dtype=float),
@@ -383,7 +389,7 @@ def physical_limit(model: PlantModel, op: OperatingPoint, *, pulse: Pulse,
     Parameters
     ----------
     model : PlantModel
-        Nonlinear planar plant with its actuator bounds and motor-lag states.
+        Nonlinear plant (planar or three-axis) with its actuator bounds and motor-lag states.
     op : OperatingPoint
         Hover trim, the initial state.
     pulse : Pulse
@@ -417,8 +423,7 @@ def physical_limit(model: PlantModel, op: OperatingPoint, *, pulse: Pulse,
     Raises
     ------
     ValueError
-        For shots out of order, a ``t_start`` off the sample grid, or a plant that does not
-        aim ``theta`` alone.
+        For shots out of order or a ``t_start`` off the sample grid.
     """
     shots = tuple(float(t) for t in shots)
     if not shots or any(b <= a for a, b in zip(shots, shots[1:])):

@@ -15,9 +15,11 @@ and zero-order hold and the actuator bounds,
       |\dot\alpha(t_f)| \le \dot\epsilon_r \\
     & \dot x = f(x, u, b R(t), p),\; x(t_0) = x^*,\; u_\min \le u_k \le u_\max
 
-with :math:`\alpha` the aim angle (:attr:`~recoilctl.ocp.model.PlantModel.aim`),
-:math:`\theta` the vehicle's pitch (its tilt), :math:`p` the position states and
-:math:`t_j` the nodes (every output sample). The exit attitude is interpolated linearly
+with :math:`|\alpha - \alpha_{aim}|` the pointing error (the aim angle's, or on a three-axis
+plant the angle between the barrel and the aim, :mod:`recoilctl.ocp.aim_error`),
+:math:`|\theta|` the vehicle's tilt (:math:`\arccos(\cos\phi\cos\theta)` in three axes),
+:math:`\dot\alpha` the aim angles' rates, :math:`p` the position states and :math:`t_j` the
+nodes (every output sample). The exit attitude is interpolated linearly
 between output samples, as the metrics do. The terminal conditions stand in for the
 requirement that the vehicle settles after the burst: at the end of the horizon the aim is
 within :math:`\epsilon_r` and still. The optimum :math:`r^*` is the smallest station
@@ -33,6 +35,7 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
+from recoilctl.ocp.aim_error import bound_error, bound_tilt, error_of, tilt_rad
 from recoilctl.ocp.limit import (POSITION_STATES, effort, initial_guess, interp_weights,
                                  output_times, solve_ipopt)
 from recoilctl.ocp.model import PlantModel
@@ -58,7 +61,7 @@ class StationBurst:
     exit_error_deg : float
         Worst exit error of the optimum [deg].
     max_tilt_deg : float
-        Largest :math:`|\\theta|` [deg].
+        Largest tilt [deg].
     status : str
         IPOPT's return status.
     success : bool
@@ -94,7 +97,8 @@ def station_burst(model: PlantModel, op: OperatingPoint, *, pulse: Pulse,
     Parameters
     ----------
     model, op : PlantModel, OperatingPoint
-        Planar plant (one aim angle and a pitch ``theta``) and its hover trim.
+        Plant (one aim angle or the Euler angles, a pitch ``theta``, position states) and
+        its hover trim.
     pulse, recoil_input
         The recoil pulse and its disturbance direction.
     shots : sequence of float
@@ -116,13 +120,12 @@ def station_burst(model: PlantModel, op: OperatingPoint, *, pulse: Pulse,
     Raises
     ------
     ValueError
-        For a plant without one aim angle, a pitch and position states, or shots out of
-        order.
+        For a plant without an aim or a pitch, or shots out of order.
     """
     names = model.state_names()
-    if len(model.aim) != 1 or "theta" not in names:
-        raise ValueError(f"the station-keeping burst needs a planar plant with a pitch "
-                         f"(one aim angle); {model.name} aims {', '.join(model.aim)}")
+    if not model.aim or "theta" not in names:
+        raise ValueError(f"the station-keeping burst needs a plant that aims and has a pitch "
+                         f"theta; {model.name} has states {', '.join(names)}")
     shots = tuple(float(t) for t in shots)
     if not shots or any(b <= a for a, b in zip(shots, shots[1:])):
         raise ValueError(f"shots must be a non-empty increasing sequence (got {shots!r})")
@@ -133,30 +136,26 @@ def station_burst(model: PlantModel, op: OperatingPoint, *, pulse: Pulse,
     grid = shooting_grid(t0, t_end, rate_hz=rate_hz, fired=shots, pulse=pulse, extra=outputs,
                          settings=settings)
     sh = multiple_shooting(opti, model, grid, x0=op.x, pulse=pulse, recoil_input=recoil_input)
-    X = sh.X
-    aim = model.state_index(model.aim[0])
-    aim0 = float(op.x[aim])
+    X, U = sh.X, sh.U
+    att = [model.state_index(a) for a in model.aim]
+    aim0 = np.asarray(op.x, dtype=float)[att]
 
-    def at(row: int, t: float) -> ca.MX:
-        return sum(w * X[row, grid.node(tj)] for tj, w in interp_weights(outputs, t))
+    def at(rows: list[int], t: float) -> ca.MX:
+        return sum(w * X[rows, grid.node(tj)] for tj, w in interp_weights(outputs, t))
 
-    exits = ca.vertcat(*[at(aim, ts + pulse.duration) - aim0 for ts in shots])
-    tol = np.radians(exit_tol_deg) * INSIDE
-    opti.subject_to(opti.bounded(-tol, exits, tol))
+    exits = bound_error(opti, model, ca.horzcat(*[at(att, ts + pulse.duration) for ts in shots]),
+                        aim0, np.radians(exit_tol_deg) * INSIDE)
     nodes = [grid.node(tj) for tj in outputs]
-    tilt = np.radians(max_tilt_deg) * INSIDE
-    opti.subject_to(opti.bounded(-tilt, X[model.state_index("theta"), nodes], tilt))
+    bound_tilt(opti, model, X, nodes, np.radians(max_tilt_deg) * INSIDE)
     pos = [model.state_index(p) for p in POSITION_STATES if p in names]
     r = opti.variable()
     opti.subject_to(r >= 0)
     moved = X[pos, nodes] - ca.repmat(ca.DM(np.asarray(op.x)[pos]), 1, len(nodes))
     opti.subject_to(ca.sum1(moved**2) <= r**2)
-    rec = np.radians(recovery_tol_deg) * INSIDE
-    opti.subject_to(opti.bounded(-rec, X[aim, -1] - aim0, rec))
-    rate_name = f"{model.aim[0]}_dot"
-    if rate_name in names:
-        still = np.radians(recovery_tol_rate_deg_s) * INSIDE
-        opti.subject_to(opti.bounded(-still, X[model.state_index(rate_name), -1], still))
+    bound_error(opti, model, X[att, -1], aim0, np.radians(recovery_tol_deg) * INSIDE)
+    rates = model.f(X[:, -1], U[:, -1], ca.DM.zeros(model.nd), model.p)[att]
+    still = np.radians(recovery_tol_rate_deg_s) * INSIDE
+    opti.subject_to(opti.bounded(-still, rates, still))
     opti.minimize(r + effort_weight * effort(model, op, sh, t_end))
     initial_guess(opti, sh, op)
     opti.set_initial(r, 0.1)
@@ -166,8 +165,7 @@ def station_burst(model: PlantModel, op: OperatingPoint, *, pulse: Pulse,
         shots=shots,
         station_excursion_m=float(np.max(np.linalg.norm(x[np.ix_(nodes, pos)]
                                                         - np.asarray(op.x)[pos], axis=1))),
-        exit_error_deg=float(np.degrees(np.max(np.abs(np.atleast_1d(
-            np.asarray(value(exits)).ravel()))))),
-        max_tilt_deg=float(np.degrees(np.max(np.abs(x[nodes, model.state_index("theta")])))),
+        exit_error_deg=float(np.degrees(np.max(error_of(model, value(exits))))),
+        max_tilt_deg=float(np.degrees(np.max(tilt_rad(model, x[nodes])))),
         status=str(stats["return_status"]), success=bool(stats["success"]),
         solve_time_s=elapsed, t=grid.t, x=x)

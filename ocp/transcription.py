@@ -40,6 +40,9 @@ class TranscriptionSettings:
         IPOPT convergence tolerance.
     print_level : int
         IPOPT verbosity (0 silent, 5 full).
+    mu_strategy : str
+        IPOPT's barrier update: ``"adaptive"`` converges on the three-axis pointing OCPs
+        where ``"monotone"`` stalls in tiny steps, and costs the planar ones nothing.
     """
 
     pulse_steps: int = 16
@@ -47,12 +50,14 @@ class TranscriptionSettings:
     max_iter: int = 3000
     tol: float = 1e-8
     print_level: int = 0
+    mu_strategy: str = "adaptive"
 
     def ipopt_options(self) -> dict[str, object]:
         """Options for ``Opti.solver("ipopt", ...)`` (expanded to SX: faster derivatives)."""
         return {"print_time": False, "expand": True,
                 "ipopt": {"max_iter": self.max_iter, "tol": self.tol,
-                          "print_level": self.print_level, "sb": "yes"}}
+                          "print_level": self.print_level,
+                          "mu_strategy": self.mu_strategy, "sb": "yes"}}
 
 
 @dataclass(frozen=True)
@@ -193,6 +198,13 @@ class Shooting:
     U: ca.MX
 
 
+def _command_span(model: PlantModel) -> np.ndarray:
+    """Each command's range :math:`u_\\max - u_\\min` where both are finite, else 1: the
+    scale IPOPT sees it in (squared rotor speeds reach 1e6)."""
+    span = np.asarray(model.u_max, dtype=float) - np.asarray(model.u_min, dtype=float)
+    return np.where(np.isfinite(span) & (span > 0), span, 1.0)
+
+
 def multiple_shooting(opti: ca.Opti, model: PlantModel, grid: ShootingGrid, *,
                       x0: np.ndarray, pulse: Pulse | None = None,
                       recoil_input: np.ndarray | None = None) -> Shooting:
@@ -223,6 +235,12 @@ def multiple_shooting(opti: ca.Opti, model: PlantModel, grid: ShootingGrid, *,
     seg = np.vstack([grid.t[:-1], np.diff(grid.t), np.where(on, grid.fired, 0.0),
                      on.astype(float)])
     step = step_function(model, pulse=pulse, recoil_input=recoil_input).map(grid.n)
+    span = _command_span(model)
+    opti.set_linear_scale(U, ca.repmat(ca.DM(span), 1, U.shape[1]))
+    lag = np.ones(model.nx)
+    for i, name in enumerate(model.actuator_states):
+        lag[model.state_index(name)] = span[i]
+    opti.set_linear_scale(X, ca.repmat(ca.DM(lag), 1, X.shape[1]))
     opti.subject_to(X[:, 0] == np.asarray(x0, dtype=float))
     opti.subject_to(X[:, 1:] == step(X[:, :-1], U[:, list(grid.hold)], seg))
     for i in range(model.nu):

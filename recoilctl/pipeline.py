@@ -42,7 +42,9 @@ from recoilctl.version import __version__
 
 QUICK = {"after_shot_s": 1.0, "burst_count": 3, "jitters_ms": (0.0, 5.0), "tuning_grid": 12,
          "firing": FiringSearch(shots=2, shortest_s=0.5, longest_s=1.0, resolution_s=0.5)}
-"""The reduced scenario of ``run --quick`` (used by the tests to stay within CI time)."""
+"""The reduced scenario of ``run --quick`` (used by the tests to stay within CI time): the
+OCP is judged at the controller samples only (its nodes every sample, not every output
+sample; a quarter of the nodes at 250 Hz) and its firing rate is not searched."""
 FIRING = FiringSearch(shots=10, shortest_s=0.05, longest_s=8.0, resolution_s=0.01)
 """The firing-rate search: a 10-shot burst, intervals from 50 ms to 8 s, to 3 samples."""
 RUN_BURST = {"count": 10, "interval": 1.0}
@@ -237,21 +239,25 @@ def run_scenarios(study: Study, model: PlantModel, op: OperatingPoint, *, quick:
 
 
 def physical_limit_of(study: Study, model: PlantModel, op: OperatingPoint,
-                      scenario: Scenario, *, firing: bool = True) -> LimitResult:
-    """The OCP yardstick on ``scenario``'s shot and, with ``firing``, its firing interval
-    under the study's requirements (:data:`OCP_FIRING`); a failure to solve is a result, not
-    an error."""
+                      scenario: Scenario, *, quick: bool = False) -> LimitResult:
+    """The OCP yardstick on ``scenario``'s shot and, unless ``quick`` (:data:`QUICK`), its
+    firing interval under the study's requirements (:data:`OCP_FIRING`); a failure to solve
+    is a result, not an error."""
     shot = scenario.shots[0]
+    rate = rate_of(study)
     try:
         sol = physical_limit(model, op, pulse=scenario.pulse,
                              recoil_input=scenario.recoil_input, shots=(shot,),
-                             t_end=shot + OCP_AFTER_SHOT_S, rate_hz=rate_of(study))
+                             t_end=shot + OCP_AFTER_SHOT_S, rate_hz=rate,
+                             output_dt=1.0 / rate if quick else scenario.output_dt)
     except Exception as err:  # noqa: BLE001 -- the yardstick failing must not lose the run
         return LimitResult(status="failed", error=f"{type(err).__name__}: {err}",
                            firing_error="the single-shot OCP failed")
-    theta = np.degrees(sol.x[:, model.state_index(model.aim[0])])
+    # The pitch of a three-axis plant: the barrel's elevation with a forward launcher.
+    theta = np.degrees(sol.x[:, model.state_index(model.aim[0] if len(model.aim) == 1
+                                                  else "theta")])
     interval, why = None, "not searched (run --quick)"
-    if firing:
+    if not quick:
         try:
             interval, why = limit_firing_interval(
                 model, op, pulse=scenario.pulse, recoil_input=scenario.recoil_input,
@@ -345,7 +351,7 @@ def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = 
                 progress=(lambda name: stage(name if name.startswith("physical limit")
                                              else f"design {name}")) if progress else None,
                 workers=workers, beside=lambda: physical_limit_of(
-                    study, model, op, scenarios.single, firing=not quick))
+                    study, model, op, scenarios.single, quick=quick))
             robust = None
             if campaign:
                 stage(f"campaign of {campaign} samples")

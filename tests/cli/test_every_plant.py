@@ -9,7 +9,11 @@ import json
 
 import pytest
 
+from recoilctl import pipeline
+from recoilctl.build import build_plant
 from recoilctl.cli import main
+from recoilctl.ocp.trim import operating_point
+from recoilctl.study import load_study
 
 PLANTS = ("planar6dof", "quad3d", "rig2d")
 PID_GAINS = {plant: "controller.gains={kp_theta=2.1, kd_theta=0.42, kp_x=0.48, kd_x=0.51"
@@ -100,6 +104,22 @@ def test_run(study, capsys, tmp_path):
         assert status == 0
         assert designs["place"]["status"] == ("unstable" if plant == "planar6dof" else "ok")
     if plant == "quad3d":
+        # The launcher sits on the roll axis, 5 cm below: the kick is pitch alone, and the
+        # iris's '+' arms give the planar3dof vehicle's pitch authority, so the 3-D limit is
+        # the planar one (same study on planar3dof, the same OCP settings of --quick).
+        planar = tmp_path / "planar3dof.toml"
+        planar.write_text('[plant]\nmodel = "planar3dof"\n[launcher]\npreset = "thesis-32acp"\n'
+                          'offset = 0.05\n')
+        study = load_study(str(planar))
+        model = build_plant(study)
+        op = operating_point(model)
+        flat = pipeline.physical_limit_of(
+            study, model, op, pipeline.run_scenarios(study, model, op, quick=True).single,
+            quick=True)
+        ocp = doc["metrics"]["ocp"]
+        assert ocp["success"] and flat.success
+        assert ocp["peak_deviation_deg"] == pytest.approx(flat.peak_deviation_deg, rel=2e-3)
+        assert ocp["exit_error_deg"] <= 0.05 + 1e-6
         # The robustness iteration's warning is said once, in the gain table's notes.
         notes = json.loads((out / "gains" / "place.json").read_text())["extra"]["notes"]
         assert any("robustness iteration" in n for n in notes)

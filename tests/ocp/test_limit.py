@@ -213,9 +213,23 @@ def test_pareto_front_trades_aim_for_position(ideal):
     assert points[-1].as_dict()["excursion_bound_m"] == points[-1].excursion_bound_m
 
 
-def test_three_axis_plants_are_refused():
+def test_the_three_axis_limit_is_the_barrels_angle_from_the_aim():
+    """An off-axis launcher (3 cm right of the roll axis) kicks pitch and yaw. The 3-D OCP's
+    figures are the angle between barrel and aim: replayed through CVODES and judged by the
+    validation's own measure (scipy rotations of the barrel), they are the same, and the
+    barrel leaves on aim although the vehicle yaws (short horizon, nodes on the samples, to
+    keep the 16-state solve short)."""
     from recoilctl.ocp import quad3d
-    model = quad3d.build()
-    with pytest.raises(ValueError, match="planar plant"):
-        physical_limit(model, operating_point(model), pulse=PULSE, recoil_input=np.ones(1),
-                       shots=(0.1,), t_end=0.2, rate_hz=RATE_HZ)
+    params = quad3d.Quad3dParams(launcher_position=(0.0, 0.03, -0.05))
+    model = quad3d.build(params)
+    op = operating_point(model)
+    sol = physical_limit(model, op, pulse=PULSE, recoil_input=recoil_input(model),
+                         shots=(0.1,), t_end=0.25, rate_hz=RATE_HZ, output_dt=4e-3,
+                         pre_window=0.05)
+    assert sol.success
+    m = shot_metrics(replay(model, op, sol), trim_u=op.u, pre_window=0.05,
+                     launcher_direction=params.launcher_direction)[0]
+    np.testing.assert_allclose(m.peak_deviation_deg, sol.peak_deviation_deg, atol=1e-4)
+    np.testing.assert_allclose(m.exit_error_deg, sol.exit_error_deg, atol=1e-4)
+    assert sol.exit_error_deg <= 0.05 + 1e-6 < sol.peak_deviation_deg
+    assert np.degrees(np.max(np.abs(sol.state("psi")))) > 0.1

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from recoilctl.ocp import planar3dof, quad3d
+from recoilctl.ocp import planar3dof
 from recoilctl.ocp.launcher import preset
 from recoilctl.ocp.mount import recoil_input
 from recoilctl.ocp.station_limit import station_burst
@@ -53,14 +53,6 @@ def test_a_tighter_tilt_bound_costs_station(single):
                           **dict(BOUNDS, max_tilt_deg=5.0))
     assert tight.success and tight.max_tilt_deg <= 5.0
     assert tight.station_excursion_m > single.station_excursion_m
-
-
-def test_three_axis_plants_are_refused():
-    model = quad3d.build()
-    with pytest.raises(ValueError, match="planar plant"):
-        station_burst(model, operating_point(model), pulse=PISTOL,
-                      recoil_input=recoil_input(model), shots=(0.5,), settle=0.5,
-                      rate_hz=250.0, **BOUNDS)
 
 
 def test_the_limits_firing_interval_is_the_shortest_feasible_burst():
