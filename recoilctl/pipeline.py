@@ -262,8 +262,8 @@ def physical_limit_of(study: Study, model: PlantModel, op: OperatingPoint,
             interval, why = limit_firing_interval(
                 model, op, pulse=scenario.pulse, recoil_input=scenario.recoil_input,
                 first_shot=shot, rate_hz=rate_of(study), requirements=study.requirements,
-                search=OCP_FIRING,
-                tol_rate_deg_s=study.scenario.recovery_tol_rate_deg_s), None
+                search=OCP_FIRING, tol_rate_deg_s=study.scenario.recovery_tol_rate_deg_s,
+                output_dt=scenario.output_dt), None
         except Exception as err:  # noqa: BLE001 -- recorded beside the single-shot yardstick
             why = f"{type(err).__name__}: {err}"
     return LimitResult(status=sol.status, success=sol.success,
