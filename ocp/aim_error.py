@@ -27,6 +27,7 @@ from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.quad3d import rotation_zyx
 
 THREE_AXIS = ("phi", "theta", "psi")
+"""The Z-Y-X Euler angles a three-axis plant aims with."""
 
 CHORD_SCALE = 1.0 / (2.0 * (1.0 - np.cos(np.radians(1.0))))
 """Squared chords are constrained in units of a 1 deg error's (about 3e-4), so that IPOPT sees

@@ -17,10 +17,11 @@ from matplotlib import patheffects
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from recoilctl.ocp.aim_error import THREE_AXIS
 from recoilctl.report.canvas import design_colors, figure_legend, new_figure, series
 from recoilctl.report.status import parse_status
 from recoilctl.validate.metrics import POSITION_STATES, effort_key
-from recoilctl.validate.pointing import PLANAR, THREE_AXIS
+from recoilctl.validate.pointing import PLANAR
 
 SHOT_GID = "shot"
 """``gid`` of the vertical lines that mark the shots."""

@@ -18,7 +18,6 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 PLANAR = ("theta",)
-THREE_AXIS = ("phi", "theta", "psi")
 QUAD3D_LAUNCHER_DIRECTION = (1.0, 0.0, 0.0)
 
 

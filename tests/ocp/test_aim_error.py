@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from recoilctl.ocp import aim_error, planar3dof, quad3d
-from recoilctl.validate.pointing import THREE_AXIS, directions, off_aim_deg
+from recoilctl.validate.pointing import directions, off_aim_deg
 
 QUAD = quad3d.build()
 SIDEWAYS = quad3d.build(quad3d.Quad3dParams(launcher_direction=(0.0, 2.0, 0.0)))
@@ -41,7 +41,7 @@ def test_error_is_the_validations_off_aim_angle(eta, aim, n):
     """The chord form against scipy's Z-Y-X rotation of the barrel, any aim and direction
     (kept off the vertical, where the aim frame is undefined)."""
     model = quad3d.build(quad3d.Quad3dParams(launcher_direction=n))
-    d = directions(THREE_AXIS, np.array([eta]), np.array(aim), n)
+    d = directions(aim_error.THREE_AXIS, np.array([eta]), np.array(aim), n)
     assert error_deg(model, eta, aim) == pytest.approx(off_aim_deg(d)[0], abs=1e-7)
 
 
