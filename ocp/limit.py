@@ -46,8 +46,8 @@ from recoilctl.ocp.aim_error import bound_error, error_expression, error_of
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.recoil import Pulse
 from recoilctl.ocp.signals import Signal, index_of
-from recoilctl.ocp.transcription import (Shooting, TranscriptionSettings, multiple_shooting,
-                                         shooting_grid)
+from recoilctl.ocp.transcription import (Shooting, ShootingGrid, TranscriptionSettings,
+                                         multiple_shooting, shooting_grid)
 from recoilctl.ocp.trim import OperatingPoint
 
 POSITION_STATES = ("x", "y", "z")
@@ -234,6 +234,13 @@ def interp_weights(times: np.ndarray, at: float) -> list[tuple[float, float]]:
     return [(times[j], 1.0 - w), (times[j + 1], w)]
 
 
+def interpolated(X: ca.MX, grid: ShootingGrid, outputs: np.ndarray, rows: int | list[int],
+                 at: float) -> ca.MX:
+    """Node states ``rows`` of ``X`` at time ``at`` [s], linearly between the bracketing
+    output samples (as the metrics read the exit attitude)."""
+    return sum(w * X[rows, grid.node(tj)] for tj, w in interp_weights(outputs, at))
+
+
 def effort(model: PlantModel, op: OperatingPoint, sh: Shooting, t_end: float) -> ca.MX:
     """Normalised control effort :math:`\\int \\|(u - u^*) / (u_\\max - u_\\min)\\|^2 dt` [s]
     of the held commands up to ``t_end``."""
@@ -255,9 +262,6 @@ def _build(opti: ca.Opti, model: PlantModel, op: OperatingPoint, problem: LimitP
                            recoil_input=problem.recoil_input)
     X, U = sh.X, sh.U
 
-    def at(row: int | list[int], time_s: float) -> ca.MX:
-        return sum(w * X[row, grid.node(tj)] for tj, w in interp_weights(outputs, time_s))
-
     att = [model.state_index(a) for a in model.aim]
     aim = np.broadcast_to(np.asarray(problem.aim, dtype=float), (len(att),))
     windows = problem.windows()
@@ -267,7 +271,8 @@ def _build(opti: ca.Opti, model: PlantModel, op: OperatingPoint, problem: LimitP
     # Away from 0, where the three-axis bound 2 (1 - cos s) has no slope in s.
     opti.set_initial(s, np.radians(1.0))
     err = bound_error(opti, model, X[att, [grid.node(tj) for tj in judged]], aim, s)
-    exits = ca.horzcat(*[at(att, ts + problem.pulse.duration) for ts in problem.shots])
+    exits = ca.horzcat(*[interpolated(X, grid, outputs, att, ts + problem.pulse.duration)
+                         for ts in problem.shots])
     if problem.exit_tol_deg is not None:
         exits = bound_error(opti, model, exits, aim, np.radians(problem.exit_tol_deg))
     else:
@@ -279,7 +284,8 @@ def _build(opti: ca.Opti, model: PlantModel, op: OperatingPoint, problem: LimitP
         opti.subject_to(r >= 0)
         for ts, (a, b) in zip(problem.shots, windows):
             inside = [grid.node(tj) for tj in outputs if a - 1e-12 <= tj <= b + 1e-12]
-            moved = X[pos, inside] - ca.repmat(at(pos, ts), 1, len(inside))
+            moved = X[pos, inside] - ca.repmat(interpolated(X, grid, outputs, pos, ts), 1,
+                                         len(inside))
             opti.subject_to(ca.sum1(moved**2) <= r**2)
         if problem.excursion_bound_m is not None:
             opti.subject_to(r <= problem.excursion_bound_m)

@@ -36,7 +36,7 @@ import casadi as ca
 import numpy as np
 
 from recoilctl.ocp.aim_error import bound_error, bound_tilt, error_of, tilt_rad
-from recoilctl.ocp.limit import (POSITION_STATES, effort, initial_guess, interp_weights,
+from recoilctl.ocp.limit import (POSITION_STATES, effort, initial_guess, interpolated,
                                  output_times, solve_ipopt)
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.recoil import Pulse
@@ -140,10 +140,9 @@ def station_burst(model: PlantModel, op: OperatingPoint, *, pulse: Pulse,
     att = [model.state_index(a) for a in model.aim]
     aim0 = np.asarray(op.x, dtype=float)[att]
 
-    def at(rows: list[int], t: float) -> ca.MX:
-        return sum(w * X[rows, grid.node(tj)] for tj, w in interp_weights(outputs, t))
-
-    exits = bound_error(opti, model, ca.horzcat(*[at(att, ts + pulse.duration) for ts in shots]),
+    exits = bound_error(opti, model,
+                        ca.horzcat(*[interpolated(X, grid, outputs, att, ts + pulse.duration)
+                                     for ts in shots]),
                         aim0, np.radians(exit_tol_deg) * INSIDE)
     nodes = [grid.node(tj) for tj in outputs]
     bound_tilt(opti, model, X, nodes, np.radians(max_tilt_deg) * INSIDE)
