@@ -64,9 +64,10 @@ class Problem:
     rate_hz: float
     launcher_direction: tuple[float, float, float] | None = None
 
-    def weights(self) -> MPCWeights:
-        """The MPC cost the benchmarks use: the aim-hold tuning (module docstring)."""
-        return mpc_weights(self.model, "aim")
+    def weights(self, hold: str = "aim") -> MPCWeights:
+        """The MPC cost the benchmarks use: the aim-hold tuning (module docstring) unless
+        ``hold="station"``, the default design's."""
+        return mpc_weights(self.model, hold)
 
     def shot_scenario(self, steps: int) -> Scenario:
         """A closed loop of ``steps`` samples from trim with one shot at its middle sample."""

@@ -42,11 +42,12 @@ import numpy as np
 from recoilctl.design.controller import ControllerError
 from recoilctl.design.lqr import (BRYSON_THRUST, default_weights, describe_modes, lqr,
                                   uncontrollable_modes, weight_matrix)
-from recoilctl.design.mpc_controller import MPCController, PhaseSolver
+from recoilctl.design.mpc_controller import MPCController, PhaseSolver, linear_terms
+from recoilctl.design.mpc_rank import rank_updates
 from recoilctl.linearize.discretize import discretize
 from recoilctl.linearize.linear_model import linearize
 from recoilctl.ocp.model import PlantModel
-from recoilctl.ocp.qp import PreviewQP, QPForm, condense, prediction, stack
+from recoilctl.ocp.qp import PreviewQP, condense, prediction, stack
 from recoilctl.ocp.recoil import Pulse
 from recoilctl.ocp.schedule import ShotProfile, phase_qp, phases, pointing_rows, shot_profile
 from recoilctl.ocp.trim import OperatingPoint
@@ -332,10 +333,13 @@ def mpc(model: PlantModel, op: OperatingPoint, *, rate_hz: float, horizon: int,
     maps = prediction(base)  # the same A, B and horizon in every phase
     scale = 1.0 / float(np.max(condense(base, maps).P.diagonal()))
 
-    def build(qp: PreviewQP) -> QPForm:
-        return condense(qp, maps) if formulation == "condensed" else stack(qp)
-    settings = dict(OSQP_SETTINGS, **(solver_settings or {}))
     dense = formulation == "condensed"
+    forms = [condense(qp, maps) if dense else stack(qp) for qp, _, _ in problems]
+    settings = dict(OSQP_SETTINGS, **(solver_settings or {}))
+    updates = rank_updates([qp for qp, _, _ in problems], forms,
+                           [linear_terms(form, w, f, scale)[1]
+                            for form, (_, w, f) in zip(forms, problems)],
+                           scale=scale) if dense else None
     table = {"horizon": horizon, "preview": preview, "jitter_s": jitter,
              "formulation": formulation, "shots_s": [float(t) for t in shots] if preview else [],
              "phases": len(keys), "bounds": {"lower": lo.tolist(), "upper": hi.tolist()},
@@ -353,8 +357,10 @@ def mpc(model: PlantModel, op: OperatingPoint, *, rate_hz: float, horizon: int,
                                 "exit_weight": p.exit_weight.tolist()} for p in profiles]}
     return MPCController(
         rate_hz=rate_hz, model=model, op=op,
-        phases=[PhaseSolver(build(qp), w, f, scale=scale, settings=settings, dense=dense)
-                for qp, w, f in problems], problems=problems,
+        phases=[PhaseSolver(form, w, f, scale=scale, settings=settings,
+                            inverse=updates.phase(i) if updates is not None else None)
+                for i, (form, (_, w, f)) in enumerate(zip(forms, problems))],
+        problems=problems, rank_updates=updates,
         phase_of=phase_of, first_sample=first, scale_u=su, fallback=gain, bounds=(lo, hi),
         phase_keys=tuple(keys), shot_delays=tuple(p.delay for p in profiles),
         shift=_shifts(formulation, horizon, model.nx, model.nu, len(g)),

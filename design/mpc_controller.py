@@ -23,6 +23,7 @@ import osqp
 
 from recoilctl.design.controller import Controller
 from recoilctl.design.gains import Gain, GainTable
+from recoilctl.design.mpc_rank import RankUpdates
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.qp import PreviewQP, QPForm
 from recoilctl.ocp.schedule import Phase
@@ -36,15 +37,28 @@ DAQP_SETTINGS = {"primal_tol": 1e-10}
 _DAQP_UPPER, _DAQP_LOWER = 1, 3  # sense: ACTIVE, ACTIVE | LOWER
 
 
+def linear_terms(form: QPForm, w: np.ndarray, f: np.ndarray, scale: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """A phase's linear term :math:`q = Q_s s + q_c`: :math:`Q_s` (the map from
+    :math:`s = (x_0, \\tilde u_{-1})`) and :math:`q_c` (its disturbance ``w`` and rows'
+    offsets ``f``), scaled by the cost scale."""
+    return (scale * np.hstack([form.q_x, form.q_u]),
+            scale * (form.q_w @ w.ravel() + form.q_f @ f))
+
+
 class PhaseSolver:
     """One phase's QP, set up once: affine vector maps, OSQP instance and, condensed, the
-    dense Hessian, its inverse and the unconstrained law :math:`U = M s + m`."""
+    dense Hessian, its inverse and the unconstrained law :math:`U = M s + m`.
+
+    ``inverse`` is ``(H^-1, M, m)`` of a condensed phase, from the rank updates of
+    :mod:`recoilctl.design.mpc_rank`.
+    """
 
     def __init__(self, form: QPForm, w: np.ndarray, f: np.ndarray, *, scale: float,
-                 settings: Mapping[str, Any], dense: bool):
+                 settings: Mapping[str, Any],
+                 inverse: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None):
         wv = w.ravel()
-        self.q_s = scale * np.hstack([form.q_x, form.q_u])
-        self.q_c = scale * (form.q_w @ wv + form.q_f @ f)
+        self.q_s, self.q_c = linear_terms(form, w, f, scale)
         self.l_x, self.l_c = form.l_x, form.l0 + form.l_w @ wv
         self.u_x, self.u_c = form.u_x, form.u0 + form.u_w @ wv
         self.fixed_bounds = not (np.any(form.l_x) or np.any(form.u_x))
@@ -52,12 +66,12 @@ class PhaseSolver:
         self.solver = osqp.OSQP()
         self.solver.setup(P=scale * form.P, q=self.q_c, A=form.A, l=self.l_c, u=self.u_c,
                           **settings)
-        self.dense = dense
-        if dense:
+        self.dense = inverse is not None
+        if inverse is not None:
             upper = (scale * form.P).toarray()
             self.hess = upper + np.triu(upper, 1).T
-            self.hess_inv = np.linalg.inv(self.hess)
-            self.law = (-self.hess_inv @ self.q_s, -self.hess_inv @ self.q_c)
+            self.hess_inv = inverse[0]
+            self.law = inverse[1:]
             # Condensed rows are the box on U, then the state constraints.
             self.rows = form.A[self.n_inputs:].toarray()
         self._daqp: Any = None
@@ -110,6 +124,8 @@ class MPCSolverData:
         Index array moving an active set one sample on (the warm start).
     active_set_iterations : int
         Cap of the dense active-set method.
+    rank_updates : RankUpdates or None
+        The condensed phases as rank updates of phase 0 (:mod:`recoilctl.design.mpc_rank`).
     """
 
     phases: tuple[PhaseSolver, ...]
@@ -125,6 +141,7 @@ class MPCSolverData:
     u_ub: np.ndarray
     shift: np.ndarray
     active_set_iterations: int
+    rank_updates: RankUpdates | None
 
 
 class MPCController(Controller):
@@ -139,7 +156,8 @@ class MPCController(Controller):
                  first_sample: int, scale_u: np.ndarray, fallback: np.ndarray,
                  bounds: tuple[np.ndarray, np.ndarray], shift: tuple[np.ndarray, np.ndarray],
                  active_set_iterations: int, table: dict[str, Any],
-                 phase_keys: tuple[Phase, ...] = (), shot_delays: tuple[float, ...] = ()):
+                 rank_updates: RankUpdates | None = None, phase_keys: tuple[Phase, ...] = (),
+                 shot_delays: tuple[float, ...] = ()):
         self._u_trim = np.asarray(op.u, dtype=float)
         self._phase_keys = phase_keys
         self._shot_delays = shot_delays
@@ -161,6 +179,7 @@ class MPCController(Controller):
         self._u_lb, self._u_ub = bounds
         self._shift_z, self._shift_y = shift
         self._active_set_iterations = active_set_iterations
+        self._rank_updates = rank_updates
         self._table = table
         self._nu = model.nu
         self._reset_stats()
@@ -194,7 +213,8 @@ class MPCController(Controller):
             phase_of=self._phase_of.copy(), x_trim=self._x_trim.copy(),
             u_trim=self._u_trim.copy(), scale_u=self._scale_u.copy(),
             fallback=self._fallback.copy(), u_lb=self._u_lb.copy(), u_ub=self._u_ub.copy(),
-            shift=self._shift_z.copy(), active_set_iterations=self._active_set_iterations)
+            shift=self._shift_z.copy(), active_set_iterations=self._active_set_iterations,
+            rank_updates=self._rank_updates)
 
     def horizon_problem(self, t: float) -> tuple[PreviewQP, np.ndarray, np.ndarray]:
         """The problem solved at ``t`` [s]: ``(qp, w, f)`` of :mod:`recoilctl.ocp.qp`.

@@ -14,6 +14,7 @@ from recoilctl.design import registry
 from recoilctl.design.codegen import (STRICT_FLAGS, CodegenError, CompiledController,
                                       ShadowedController, generate_code, run_sanitized)
 from recoilctl.design.codegen.compiled import compiler
+from recoilctl.design.codegen.mpc import generate, layout_of
 from recoilctl.design.export import export_all
 from recoilctl.design.kind import DesignKind
 from recoilctl.design.kinds.place import damped_poles
@@ -36,6 +37,9 @@ CASES = {
     # the aim-hold MPC: it saturates the rotors through the shot, so the active-set code runs
     "mpc-planar": ("planar3dof", ("controller.kind=mpc", "controller.horizon=20",
                                   'controller.hold="aim"')),
+    # the station-keeping MPC (the default tuning): the rank layout
+    "mpc-station-planar": ("planar3dof", ("controller.kind=mpc",)),
+    "mpc-station-quad3d": ("quad3d", ("controller.kind=mpc", "controller.horizon=12")),
     "pd-quad3d": ("quad3d", ("controller.kind=pd", "controller.saturate=true",
                              "controller.gains={kp=30, kd=8, kp_z=4, kd_z=4}")),
     "lqr-quad3d": ("quad3d", ("controller.kind=lqr",)),
@@ -67,9 +71,10 @@ def _design(case, quad_file, extra=()):
     return study, model, op, build_controller(study, model, op)
 
 
-def _closed_loop(study, model, op, ctrl, tmp_path, precision="float64"):
-    code = generate_code(ctrl, model, name=ctrl.kind, study_params=export_params(study),
-                         precision=precision)
+def _closed_loop(study, model, op, ctrl, tmp_path, precision="float64", code=None):
+    if code is None:
+        code = generate_code(ctrl, model, name=ctrl.kind, study_params=export_params(study),
+                             precision=precision)
     compiled = CompiledController(code, ctrl, directory=tmp_path / precision,
                                   shots=study.scenario.shots)
     shadow = ShadowedController(compiled, u_min=model.u_min, u_max=model.u_max)
@@ -88,6 +93,7 @@ def test_generated_code_matches_the_python_controller_in_closed_loop(case, quad_
     span = np.asarray(model.u_max) - np.asarray(model.u_min)
     np.testing.assert_allclose(u_c, u_py, rtol=1e-9, atol=1e-12 * span.max())
     if case.startswith("mpc"):
+        assert code.meta["layout"] == ("rank" if "station" in case else "dense")
         counters, py = shadow.stats(), ctrl.stats()
         assert counters["qp_solves"] == py["active_set_solves"] > 0
         assert counters["fallbacks"] == py["fallbacks"] == 0
@@ -115,6 +121,23 @@ def test_float32_code_tracks_the_float64_controller(case, quad_study_file, tmp_p
     span = np.asarray(model.u_max) - np.asarray(model.u_min)
     np.testing.assert_allclose(u_c, u_py, rtol=1e-4, atol=1e-6 * span.max())
     assert np.max(np.abs(u_c - u_py)) > 0  # single precision really is in use
+
+
+@pytest.mark.parametrize("case, layout", [("mpc-planar", "rank"),
+                                          ("mpc-station-quad3d", "dense")])
+def test_the_layout_not_picked_matches_the_python_controller_too(case, layout, quad_study_file,
+                                                                 tmp_path):
+    study, model, op, ctrl = _design(case, quad_study_file)
+    assert layout_of(ctrl.solver_data()) != layout
+    code = generate(ctrl, model, name="mpc", prefix="mpc", study_params=export_params(study),
+                    layout=layout)
+    assert code.meta["layout"] == layout
+    _, shadow, _, _ = _closed_loop(study, model, op, ctrl, tmp_path, code=code)
+    _, u_c, u_py = shadow.differences()
+    span = np.asarray(model.u_max) - np.asarray(model.u_min)
+    np.testing.assert_allclose(u_c, u_py, rtol=1e-9, atol=1e-12 * span.max())
+    counters, py = shadow.stats(), ctrl.stats()
+    assert counters["qp_solves"] == py["active_set_solves"] > 0 and counters["fallbacks"] == 0
 
 
 def test_mpc_with_trigger_jitter_and_a_burst(tmp_path):
@@ -151,7 +174,6 @@ def test_iteration_cap_is_honoured_and_the_fallback_taken_and_counted(tmp_path):
                      directory=tmp_path / "full", shots=study.scenario.shots)
     evaluate(model, full, scenario, trim_u=op.u)
     assert full.counters()["fallbacks"] == 0 and full.counters()["iterations_max"] >= 2
-    from recoilctl.design.codegen.mpc import generate
     capped_code = generate(ctrl, model, name="capped", prefix="capped", study_params=params,
                            max_iterations=1)
     assert capped_code.max_iterations == 2 and "MAX_ITERATIONS 1" in capped_code.header
@@ -176,7 +198,7 @@ def test_iteration_cap_is_honoured_and_the_fallback_taken_and_counted(tmp_path):
 
 
 def test_sanitizers_find_nothing_in_the_mpc(quad_study_file, tmp_path):
-    for case in ("mpc-quad3d",):
+    for case in ("mpc-quad3d", "mpc-station-quad3d"):  # the dense and the rank layout
         study, model, op, ctrl = _design(case, quad_study_file)
         code, shadow, _, _ = _closed_loop(study, model, op, ctrl, tmp_path / case)
         t, u_c, _ = shadow.differences()
