@@ -88,7 +88,8 @@ def build_scenario(study: Study, model: PlantModel, op: OperatingPoint) -> Scena
                     recoil_input=np.zeros(model.nd) if b is None else b,
                     shots=spec.shots, trigger_jitter=spec.trigger_jitter,
                     trigger_latency=spec.trigger_latency,
-                    sensor_noise=spec.sensor_noise, sensor_delay=spec.sensor_delay,
+                    sensor_noise=spec.sensor_noise, attitude_filter=spec.attitude_filter,
+                    sensor_delay=spec.sensor_delay,
                     seed=spec.seed)
 
 

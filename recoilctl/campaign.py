@@ -114,6 +114,25 @@ def distributions_of(study: Study) -> dict[str, Distribution]:
     return out
 
 
+def planned_timing(study: Study, scenario: Scenario) -> tuple[tuple[float, ...], float]:
+    """When a campaign's designs plan each pulse: ``(shots, jitter)`` for their factories.
+
+    The flight controller knows the trigger's spread, not the shot's delay: the designs plan
+    each shot at its commanded time plus the least latency the campaign draws, with a jitter
+    over the rest of the latency's span (:meth:`Distribution.span
+    <recoilctl.distributions.Distribution.span>`) plus the largest jitter it draws. Without
+    spreads of either, the study's own latency and jitter.
+    """
+    spreads = distributions_of(study)
+    latency, jitter = scenario.trigger_latency, scenario.trigger_jitter
+    lo, hi = (spreads["scenario.trigger_latency"].span(latency)
+              if "scenario.trigger_latency" in spreads else (latency, latency))
+    top = (spreads["scenario.trigger_jitter"].span(jitter)[1]
+           if "scenario.trigger_jitter" in spreads else jitter)
+    lo = max(lo, 0.0)
+    return tuple(t + lo for t in scenario.shots), max(hi - lo, 0.0) + max(top, 0.0)
+
+
 def _nominal(study: Study, scenario: Scenario, key: str) -> float:
     section, _, rest = key.partition(".")
     if section == "plant":
@@ -134,7 +153,8 @@ def _nominal(study: Study, scenario: Scenario, key: str) -> float:
 
 
 def plan(study: Study, *, designs: Sequence[str] | None = None) -> Plan:
-    """Build every design once on the nominal study and gather what the tasks need.
+    """Build every design once on the nominal study, planning the shots' timing against the
+    campaign's latency spread (:func:`planned_timing`), and gather what the tasks need.
 
     The candidates are the main job's (:func:`recoilctl.build.design_candidates`), without the
     analogy-tuned PID and its thesis presets (they need the tuning; give the study's own PID
@@ -150,8 +170,8 @@ def plan(study: Study, *, designs: Sequence[str] | None = None) -> Plan:
     scenario = _scenario(study, model, op)
     candidates = select(design_candidates(study, model, op, tuned=None), tuple(designs)
                         if designs else None)
-    due = tuple(t + scenario.trigger_latency for t in scenario.shots)
-    return plan_of(study, {name: factory(due, scenario.trigger_jitter).gain_table()
+    due, jitter = planned_timing(study, scenario)
+    return plan_of(study, {name: factory(due, jitter).gain_table()
                            for name, factory in candidates.items()}, op=op, scenario=scenario)
 
 

@@ -26,10 +26,12 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
-from scipy.stats import truncnorm
+from scipy.stats import norm, truncnorm
 
 KINDS = ("normal", "uniform", "truncnormal", "lognormal")
 _ARITY = {"normal": 2, "uniform": 2, "truncnormal": 4, "lognormal": 2}
+PLANNED_MASS = 0.99
+"""Probability inside the interval :meth:`Distribution.span` gives an unbounded distribution."""
 _SPREAD = re.compile(r"^\s*(?:±|\+/-|\+-)\s*([0-9.eE+-]+)\s*(%?)\s*$")
 
 
@@ -79,6 +81,24 @@ class Distribution:
         mean, std, low, high = a
         return float(truncnorm.rvs((low - mean) / std, (high - mean) / std, loc=mean,
                                    scale=std, random_state=rng))
+
+    def span(self, nominal: float) -> tuple[float, float]:
+        """The interval a design plans against: the support, or the central
+        :data:`PLANNED_MASS` of an unbounded distribution (``nominal`` for spreads)."""
+        a = self.args
+        if self.kind == "fixed":
+            return a[0], a[0]
+        if self.kind == "choice":
+            return min(a), max(a)
+        if self.kind == "spread":
+            half = a[0] * abs(nominal) if self.relative else a[0]
+            return nominal - half, nominal + half
+        if self.kind in ("uniform", "truncnormal"):
+            return a[-2], a[-1]
+        z = float(norm.ppf((1.0 + PLANNED_MASS) / 2.0))
+        if self.kind == "normal":
+            return a[0] - z * a[1], a[0] + z * a[1]
+        return a[0] * math.exp(-z * a[1]), a[0] * math.exp(z * a[1])
 
     def describe(self) -> str:
         """The distribution as it was written (for reports and records)."""

@@ -24,6 +24,7 @@ import numpy as np
 from recoilctl.build import (analogy_tuning, build_controller, build_judging, build_plant,
                              build_scenario, design_candidates, launcher_direction, rate_of,
                              select)
+from recoilctl.campaign import planned_timing
 from recoilctl.design.tuning import TuningResult
 from recoilctl.executors import SerialExecutor
 from recoilctl.interrupts import stop_if, watching
@@ -355,9 +356,12 @@ def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = 
             robust = None
             if campaign:
                 stage(f"campaign of {campaign} samples")
+                due, jitter = planned_timing(study, build_scenario(study, model, op))
+                planned = {n: candidates[n](due, jitter).gain_table()
+                           if d.gain_table is not None else None for n, d in results.items()}
                 with (pool or (lambda: nullcontext((SerialExecutor(), 1))))() as (where, _):
-                    robust = assess(study, {n: d.gain_table for n, d in results.items()},
-                                    samples=campaign, pool=where, progress=flown)
+                    robust = assess(study, planned, samples=campaign, pool=where,
+                                    progress=flown)
         except Exception:
             stop_if(interrupted)
             raise

@@ -1,8 +1,9 @@
 """The main job's robustness check (``run --campaign N``): the designs it validated, flown in
 ``N`` true worlds drawn from the study's spreads, and a robust verdict beside the nominal one.
 
-Every design keeps the gains it was built with on the nominal study; what varies is the world
-(:mod:`recoilctl.campaign`). A sample *meets the tolerances* when the design held
+Every design is built on the nominal study as the main job validated it, its shots' timing
+planned against the campaign's latency spread (:func:`recoilctl.campaign.planned_timing`);
+what varies is the world (:mod:`recoilctl.campaign`). A sample *meets the tolerances* when the design held
 (``status == "ok"``), the exit error is at most the study's ``requirements.exit_tol_deg`` and
 the attitude recovered within the study's ``[judging]`` tolerances by the end of the run. The
 robust verdict names the design with the highest probability of meeting them (over every

@@ -40,8 +40,9 @@ GYRO_NOISE = Distribution("fixed", (math.radians(0.014) * math.sqrt(125.0),), so
     "0.014 deg/s/sqrt(Hz), over the 125 Hz Nyquist band of a 250 Hz loop: 2.7e-3 rad/s RMS"))
 ANGLE_NOISE = Distribution("fixed", (175e-6 * math.sqrt(125.0),), source=(
     "Bosch BMI088 datasheet (BST-BMI088-DS001): accelerometer noise density 175 ug/sqrt(Hz), "
-    "over a 125 Hz band a tilt noise of 2.0e-3 rad RMS: an upper bound for the attitude "
-    "estimate, which the gyroscope smooths"))
+    "over a 125 Hz band a tilt noise of 2.0e-3 rad RMS: the raw tilt reading, which the "
+    "flight controller's attitude estimator fuses with the gyroscope's delta angles "
+    "(recoilctl.validate.sensing)"))
 
 _MASS = {"planar3dof": ("m",), "planar6dof": ("m1", "m2"), "quad3d": ("m",), "rig2d": ("m",)}
 _INERTIA = {"planar3dof": ("I",), "planar6dof": ("I1", "I2"), "quad3d": ("Ixx", "Iyy", "Izz"),

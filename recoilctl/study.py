@@ -153,7 +153,11 @@ class ScenarioSpec:
     reference : Mapping[str, float]
         Setpoints by state name (hover at the origin when empty) [state units].
     sensor_noise : Mapping[str, float]
-        Measurement noise standard deviation by state name [state units].
+        Measurement noise standard deviation by state name [state units] (an angle's: its raw
+        tilt reading's).
+    attitude_filter : bool
+        Whether the controller sees the noisy angles through the flight controller's attitude
+        estimator (:mod:`recoilctl.validate.sensing`; default) or raw.
     sensor_delay : float
         Measurement age [s].
     seed : int
@@ -173,6 +177,7 @@ class ScenarioSpec:
     trigger_latency: float = 0.0
     reference: Mapping[str, float] = dataclasses.field(default_factory=dict)
     sensor_noise: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    attitude_filter: bool = True
     sensor_delay: float = 0.0
     seed: int = 0
     recovery_tol_deg: float = 0.5
@@ -432,7 +437,8 @@ def _controller(table: Any) -> ControllerSpec:
 
 SCENARIO_KEYS = ("t_end", "output_dt", "initial", "shots", "burst", "trigger_jitter",
                  "trigger_latency",
-                 "reference", "sensor_noise", "sensor_delay", "seed", "recovery_tol_deg",
+                 "reference", "sensor_noise", "attitude_filter", "sensor_delay", "seed",
+                 "recovery_tol_deg",
                  "recovery_tol_rate_deg_s", "target_distance")
 
 
@@ -494,6 +500,10 @@ def _scenario(table: Any, plant: PlantSpec, *, armed: bool) -> ScenarioSpec:
     seed = table.get("seed", default.seed)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise StudyError(f"scenario.seed: must be a non-negative integer (got {seed!r})")
+    attitude_filter = table.get("attitude_filter", default.attitude_filter)
+    if not isinstance(attitude_filter, bool):
+        raise StudyError(f"scenario.attitude_filter: must be true or false (got "
+                         f"{attitude_filter!r})")
 
     def scalar(key: str, **bounds: Any) -> float:
         return _number(table.get(key, getattr(default, key)), f"scenario.{key}", **bounds)
@@ -505,6 +515,7 @@ def _scenario(table: Any, plant: PlantSpec, *, armed: bool) -> ScenarioSpec:
                             tuple(n for n in ("x", "y", "z", "theta") if n in names)),
         sensor_noise=_by_state(table.get("sensor_noise", {}), "scenario.sensor_noise", names,
                                minimum=0.0),
+        attitude_filter=attitude_filter,
         trigger_jitter=scalar("trigger_jitter", minimum=0.0),
         trigger_latency=scalar("trigger_latency", minimum=0.0),
         sensor_delay=scalar("sensor_delay", minimum=0.0),

@@ -18,8 +18,9 @@ tests) at a fraction of the cost:
   :meth:`~recoilctl.design.controller.Controller.step` per world and sample, with the plant
   compiled.
 * Measurements are the state at :math:`t_k - \\delta` (the sensor delay, a multiple of
-  :math:`h`) plus the world's seeded noise, drawn in the reference's order, so a world with
-  noise sees the same noise in both simulators.
+  :math:`h`) plus the world's seeded noise, the angles through the attitude estimator, all
+  from :mod:`recoilctl.validate.sensing` as in the reference, so a world with noise sees the
+  same noise in both simulators.
 
 Like the reference, commands are clipped to the actuator limits and a world whose aim or
 attitude passes 90 degrees (or whose state stops being finite) diverges: its trajectory ends
@@ -40,6 +41,7 @@ from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.recoil import Pulse
 from recoilctl.validate.compiled import CompiledFunction
 from recoilctl.validate.scenario import Scenario, ShotEvent
+from recoilctl.validate.sensing import Draws, Sensing, draws, measure, noisy_angles, sensing
 from recoilctl.validate.simulate import ATTITUDE_LIMIT
 from recoilctl.validate.trajectory import Trajectory
 
@@ -211,16 +213,26 @@ def simulate_batch(model: PlantModel, controller: Controller, worlds: Sequence[W
     # World-major: each world's trajectory is one contiguous block.
     x = np.empty((n, len(t), model.nx))
     x[:, 0] = np.stack([np.asarray(w.scenario.x0, dtype=float) for w in worlds])
-    noise = np.stack([_noise(model, w.scenario, k_end + 1) for w in worlds])
+    angles = sorted(set().union(*(noisy_angles(model, w.scenario) for w in worlds)))
+    sensors = [sensing(model, w.scenario, controller.rate_hz, angles) for w in worlds]
+    noise = [draws(s, w.scenario.seed, k_end + 1) for s, w in zip(sensors, worlds)]
     u = np.empty((n, len(t), model.nu))
     att = np.empty((n, len(t), len(controller.attitude_states)))
     clipped = np.zeros((n, len(t)), dtype=bool)
     with np.errstate(all="ignore"):  # diverging worlds overflow; they are cut off below
         if batch.law is not None:
             z = np.tile(controller.initial_internal(), (n, 1))
+            every = dataclasses.replace(sensors[0], gain=np.stack([s.gain for s in sensors]))
+            reading, delta = (np.stack([getattr(d, f) for d in noise], axis=1)
+                              for f in ("reading", "delta"))
+            initial = np.stack([d.initial for d in noise])
+            estimate = None
             for k in range(k_end + 1):
                 j = max(k * m - lag, 0)
-                cmd, z, a = batch.law(x[:, j] + noise[:, k], z)
+                previous = x[:, max((k - 1) * m - lag, 0)] if k else None
+                measured, estimate = measure(every, x[:, j], previous, estimate, reading[k],
+                                             delta[k], initial)
+                cmd, z, a = batch.law(measured, z)
                 cmd, z, a = cmd.reshape(n, model.nu), z.reshape(n, -1), a.reshape(n, -1)
                 span = slice(k * m, k * m + m)
                 applied = np.clip(cmd, model.u_min, model.u_max)
@@ -232,8 +244,8 @@ def simulate_batch(model: PlantModel, controller: Controller, worlds: Sequence[W
                         shots[k])[0].reshape(n, m, model.nx)
         else:
             for i in range(n):
-                _one(model, controller, batch, x[i], u[i], att[i], clipped[i], noise[i], t, m,
-                     lag, k_end, p[i], b[i], shots[:, i])
+                _one(model, controller, batch, x[i], u[i], att[i], clipped[i], sensors[i],
+                     noise[i], t, m, lag, k_end, p[i], b[i], shots[:, i])
     return [_trajectory(model, controller, worlds[i], events[i], t, x[i], u[i], att[i],
                         clipped[i], b[i]) for i in range(n)]
 
@@ -252,15 +264,18 @@ def _shot_table(events: Sequence[tuple[ShotEvent, ...]], k_end: int, dt: float
 
 
 def _one(model: PlantModel, controller: Controller, batch: _Batch, x: np.ndarray,
-         u: np.ndarray, att: np.ndarray, clipped: np.ndarray, noise: np.ndarray,
+         u: np.ndarray, att: np.ndarray, clipped: np.ndarray, sensors: Sensing, noise: Draws,
          t: np.ndarray, m: int, lag: int, k_end: int, p: np.ndarray, b: np.ndarray,
          shots: np.ndarray) -> None:
     """One world (its own rows of the arrays) with the design's own step per sample: a
     design without a closed form. Stops at divergence."""
     controller.reset()
     angles = np.array(_angles(model, controller))
+    estimate = None
     for k in range(k_end + 1):
-        meas = x[max(k * m - lag, 0)] + noise[k]
+        previous = x[max((k - 1) * m - lag, 0)] if k else None
+        meas, estimate = measure(sensors, x[max(k * m - lag, 0)], previous, estimate,
+                                 noise.reading[k], noise.delta[k], noise.initial)
         a = controller.attitude_command(meas, controller.internal)
         cmd = np.asarray(controller(float(t[k * m]), meas), dtype=float)
         applied = np.clip(cmd, model.u_min, model.u_max)
@@ -279,16 +294,6 @@ def _one(model: PlantModel, controller: Controller, batch: _Batch, x: np.ndarray
 
 def _angles(model: PlantModel, controller: Controller) -> list[int]:
     return [model.state_index(a) for a in dict.fromkeys(model.aim + controller.attitude_states)]
-
-
-def _noise(model: PlantModel, scenario: Scenario, samples: int) -> np.ndarray:
-    """The world's measurement noise at each sample, in the reference's draw order (one
-    ``standard_normal(nx)`` per sample; nothing drawn when the world has none)."""
-    sigma = np.array([scenario.sensor_noise.get(s.name, 0.0) for s in model.states])
-    if not sigma.any():
-        return np.zeros((samples, model.nx))
-    return sigma * np.random.default_rng([scenario.seed, 2]).standard_normal((samples,
-                                                                             model.nx))
 
 
 def _trajectory(model: PlantModel, controller: Controller, world: World,

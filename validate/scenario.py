@@ -67,7 +67,12 @@ class Scenario:
         A fixed delay of every pulse after its commanded time [s], before the jitter (the
         dead time of the trigger's servo or solenoid).
     sensor_noise : Mapping[str, float]
-        Standard deviation of additive Gaussian measurement noise by state name [state unit].
+        Standard deviation of additive Gaussian measurement noise by state name [state unit];
+        an angle's is its raw tilt reading's, which the attitude estimator fuses with the
+        gyroscope (:mod:`recoilctl.validate.sensing`).
+    attitude_filter : bool
+        Whether the controller sees the noisy angles through the flight controller's attitude
+        estimator (default) or raw.
     sensor_delay : float
         Age of the measurement the controller sees [s].
     seed : int
@@ -83,6 +88,7 @@ class Scenario:
     trigger_jitter: float = 0.0
     trigger_latency: float = 0.0
     sensor_noise: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
+    attitude_filter: bool = True
     sensor_delay: float = 0.0
     seed: int = 0
 

@@ -20,6 +20,7 @@ from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.recoil import Pulse
 from recoilctl.ocp.signals import index_of
 from recoilctl.validate.scenario import Scenario, ShotEvent
+from recoilctl.validate.sensing import draws, measure, sensing
 from recoilctl.validate.trajectory import Trajectory
 
 ATTITUDE_LIMIT = np.pi / 2
@@ -132,8 +133,9 @@ def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
 
     attitude = [model.state_index(a) for a in dict.fromkeys(
         model.aim + controller.attitude_states)]
-    noise = np.array([scenario.sensor_noise.get(sig.name, 0.0) for sig in model.states])
-    rng = np.random.default_rng([scenario.seed, 2])
+    sensors = sensing(model, scenario, controller.rate_hz)
+    noise = draws(sensors, scenario.seed, int(is_sample.sum()))
+    sample, previous, estimate = 0, None, None
     states = np.empty((len(line), model.nx))
     states[0] = np.asarray(scenario.x0, dtype=float)
     controller.reset()
@@ -163,11 +165,14 @@ def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
 
     def visit(i: int) -> None:
         """At a restart point: the controller's sample (if it is one), then the output."""
-        nonlocal u, clipped, attitude_cmd
+        nonlocal u, clipped, attitude_cmd, sample, previous, estimate
         if is_sample[i]:
-            reading = round(line[i] - scenario.sensor_delay, _RESOLUTION)
-            measured = states[where[reading]] if reading > 0 else states[0]
-            measured = measured + noise * rng.standard_normal(model.nx)
+            at = round(line[i] - scenario.sensor_delay, _RESOLUTION)
+            reading = states[where[at]] if at > 0 else states[0]
+            measured, estimate = measure(sensors, reading, previous, estimate,
+                                         noise.reading[sample], noise.delta[sample],
+                                         noise.initial)
+            sample, previous = sample + 1, reading.copy()
             attitude_cmd = controller.attitude_command(measured, controller.internal)
             command = np.asarray(controller(float(line[i]), measured), dtype=float)
             u = np.clip(command, model.u_min, model.u_max)

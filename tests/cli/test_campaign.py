@@ -47,6 +47,44 @@ def test_distributions_draw_what_they_say():
             parse(bad)
 
 
+def test_the_span_a_design_plans_against_holds_what_is_drawn():
+    rng = np.random.default_rng(1)
+    for value, nominal in (({"uniform": [0.0, 0.002]}, 0.0), ("±10 %", 2.0), ("±0.01", 0.05),
+                           ([0.001, 0.003, 0.002], 0.0), (0.004, 9.0),
+                           ({"truncnormal": [0.001, 0.0005, 0.0, 0.002]}, 0.0),
+                           ({"normal": [2.0, 0.5]}, 0.0), ({"lognormal": [0.02, 0.3]}, 0.0)):
+        dist = parse(value)
+        lo, hi = dist.span(nominal)
+        values = np.array([dist.draw(rng, nominal) for _ in range(4000)])
+        inside = np.mean((values >= lo) & (values <= hi))
+        if dist.kind in ("normal", "lognormal"):  # the central 99 %
+            assert inside == pytest.approx(0.99, abs=0.006)
+            assert np.mean(values < lo) == pytest.approx(0.005, abs=0.004)
+        else:  # the support, reached at both ends
+            assert inside == 1.0
+            assert values.min() - lo < 0.02 * (hi - lo) + 1e-12
+            assert hi - values.max() < 0.02 * (hi - lo) + 1e-12
+    assert parse("±10 %").span(2.0) == pytest.approx((1.8, 2.2))
+
+
+def test_a_campaigns_designs_plan_the_trigger_latency_it_draws():
+    study = load_study(None, SHORT)
+    scenario = campaign._scenario(study, *_plant(study))
+    # the default latency is uniform on 0 .. 2 ms: shots as commanded, a 2 ms planned jitter
+    assert campaign.planned_timing(study, scenario) == ((0.5,), pytest.approx(0.002))
+    fixed = load_study(None, (*SHORT, "scenario.trigger_latency=0.001",
+                              "scenario.trigger_jitter=0.0005", "campaign.defaults=false"))
+    due, jitter = campaign.planned_timing(fixed, campaign._scenario(fixed, *_plant(fixed)))
+    assert due == pytest.approx((0.501,)) and jitter == pytest.approx(0.0005)
+
+
+def _plant(study):
+    from recoilctl.build import build_plant
+    from recoilctl.ocp.trim import operating_point
+    model = build_plant(study)
+    return model, operating_point(model)
+
+
 def test_a_samples_draw_depends_on_the_seed_and_its_index_only():
     dists = {"a": parse({"normal": [0, 1]}), "b": parse("±10 %")}
     nominal = {"a": 0.0, "b": 5.0}

@@ -105,7 +105,8 @@ def test_trigger_jitter_is_seeded_and_bounded(plant):
 def test_sensor_noise_and_delay_are_reproducible(plant):
     model, op = plant
     ctrl = planar_pid(model, op, gains=GAINS, rate_hz=250.0)
-    kw = dict(t_end=0.3, sensor_noise={"theta": 0.002}, sensor_delay=0.004, seed=3)
+    kw = dict(t_end=0.3, sensor_noise={"theta": 0.002, "theta_dot": 0.0027},
+              sensor_delay=0.004, seed=3)
     a = simulate(model, ctrl, scenario(model, op, **kw))
     b = simulate(model, ctrl, scenario(model, op, **kw))
     c = simulate(model, ctrl, scenario(model, op, **dict(kw, seed=4)))
