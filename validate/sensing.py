@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -64,6 +65,11 @@ class Sensing:
     gain: np.ndarray
     delta_sigma: np.ndarray
     initial_sigma: np.ndarray
+
+    @cached_property
+    def raw(self) -> bool:
+        """Whether an estimated angle is read as it is (:math:`K = 1`)."""
+        return bool(np.any(self.gain == 1.0))
 
 
 def noisy_angles(model: PlantModel, scenario: Scenario) -> list[int]:
@@ -150,17 +156,17 @@ def measure(sensors: Sensing, reading: np.ndarray, previous: np.ndarray | None,
     measured, estimate
         What the controller sees, ``(..., nx)``, and the angles' estimate.
     """
-    measured = reading + noise
+    measured = reading + noise  # a new array: the angles are written into it
     a = sensors.angles
     if not len(a):
-        return measured, np.zeros(reading.shape[:-1] + (0,))
+        return measured, measured[..., :0]
+    at = a if reading.ndim == 1 else (Ellipsis, a)  # plain indexing is the fast one
     if previous is None:
-        estimate = np.where(sensors.gain == 1.0, measured[..., a],
-                            reading[..., a] + initial[..., a])
+        estimate = reading[at] + initial[at]
     else:
-        prior = estimate + (reading[..., a] - previous[..., a]) + delta[..., a]
-        estimate = np.where(sensors.gain == 1.0, measured[..., a],
-                            prior + sensors.gain * (measured[..., a] - prior))
-    measured = measured.copy()
-    measured[..., a] = estimate
+        prior = estimate + (reading[at] - previous[at]) + delta[at]
+        estimate = prior + sensors.gain * (measured[at] - prior)
+    if sensors.raw:  # read as it is, exactly
+        estimate = np.where(sensors.gain == 1.0, measured[at], estimate)
+    measured[at] = estimate
     return measured, estimate
