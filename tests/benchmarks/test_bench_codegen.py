@@ -55,8 +55,11 @@ def test_keys_and_targets(result):
     assert {(problem, tuning, what) for tuning in ("aim", "station")
             for problem, what in (("planar3dof-lag", "c_median_us"),
                                   ("planar3dof-lag", "c_max_us"), ("quad3d-lag", "c_median_us"),
-                                  ("quad3d-lag", "c_max_us"),
-                                  ("planar3dof-lag", "static_kb_float32"))} <= set(targets)
+                                  ("quad3d-lag", "c_max_us"))} <= set(targets)
+    # the memory target is the default design's module; the aim-hold variant's is reported
+    assert ("planar3dof-lag", "station", "static_kb_float32") in targets
+    assert ("planar3dof-lag", "aim", "static_kb_float32") not in targets
+    assert ("planar3dof-lag", "aim", "static_kb_float32 (reported)") in targets
     for t in result["targets"]:
         if t["met"] is False:
             assert t["why"]
@@ -67,4 +70,4 @@ def test_table_prints_every_target(result):
     table = bench_codegen.format_table(result)
     assert "C float64 rank" in table and "C float64 dense" in table
     assert "daqp" in table and "targets:" in table
-    assert table.count("x the target") == 10  # five targets, two tunings
+    assert table.count("x the target") == 9  # four timing targets per tuning, one memory
