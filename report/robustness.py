@@ -44,9 +44,11 @@ def robustness_blocks(results: Mapping[str, Any]) -> list[Block]:
         Heading(2, f"Robustness: {samples} sampled worlds per design"),
         Paragraph(f"Robust verdict: {robust['verdict']['text']} (Nominal verdict: "
                   f"{nominal or MISSING}.)", verdict=True),
-        Paragraph("Every design keeps the gains it was built with on the nominal study; each "
-                  "sample draws the true plant, launcher, trigger timing and sensor noise "
-                  f"(seed {robust['seed']}). A sample meets the tolerances when the design "
+        Paragraph("Every design is built on the nominal study, each shot planned against the "
+                  "trigger latency's spread (not its drawn value); each sample draws the true "
+                  "plant, launcher, trigger timing and sensor noise "
+                  f"(seed {robust['seed']}); the controllers see the angles through the "
+                  "flight controller's attitude estimator. A sample meets the tolerances when the design "
                   "held, the exit error is within the tolerance and the attitude recovered "
                   "within the run. Campaign wall time "
                   f"{robust['seconds']:.1f} s."),
