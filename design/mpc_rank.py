@@ -190,5 +190,9 @@ def rank_updates(problems: list[PreviewQP], forms: list[QPForm], offsets: list[n
         if np.abs(rebuilt - hess).max() > _CHECK_TOL * np.abs(hess).max():
             raise RankUpdateError(f"phase {p}'s Hessian is not the no-shot one plus its "
                                   f"{len(terms[p])} shot terms")
-        m[p] = -ranked.phase(p)[0] @ q_c
+        # m_p = -H_p^-1 q_c by the same update, on the vector
+        m[p] = -h0_inv @ q_c
+        if len(terms[p]):
+            v = columns[terms[p]].T
+            m[p] += v @ cho_solve(cho_factor(ranked.update(p), lower=True), v.T @ q_c)
     return replace(ranked, offsets=m)
