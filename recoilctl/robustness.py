@@ -3,12 +3,12 @@
 
 Every design is built on the nominal study as the main job validated it, its shots' timing
 planned against the campaign's latency spread (:func:`recoilctl.campaign.planned_timing`);
-what varies is the world (:mod:`recoilctl.campaign`). A sample *meets the tolerances* when the design held
-(``status == "ok"``), the exit error is at most the study's ``requirements.exit_tol_deg`` and
-the attitude recovered within the study's ``[judging]`` tolerances by the end of the run. The
-robust verdict names the design with the highest probability of meeting them (over every
-sample drawn: one that could not be flown is a miss), ties going to the smaller
-95th-percentile peak deviation.
+what varies is the world (:mod:`recoilctl.campaign`). A sample *meets the tolerances* when
+the design held (``status == "ok"``), the exit error is at most the study's
+``requirements.exit_tol_deg`` and the attitude recovered within the study's ``[judging]``
+tolerances by the end of the run. The robust verdict names the design with the highest
+probability of meeting them (over every sample drawn: one that could not be flown is a miss),
+ties going to the smaller 95th-percentile peak deviation.
 """
 
 from __future__ import annotations

@@ -48,9 +48,9 @@ def robustness_blocks(results: Mapping[str, Any]) -> list[Block]:
                   "trigger latency's spread (not its drawn value); each sample draws the true "
                   "plant, launcher, trigger timing and sensor noise "
                   f"(seed {robust['seed']}); the controllers see the angles through the "
-                  "flight controller's attitude estimator. A sample meets the tolerances when the design "
-                  "held, the exit error is within the tolerance and the attitude recovered "
-                  "within the run. Campaign wall time "
+                  "flight controller's attitude estimator. A sample meets the tolerances "
+                  "when the design held, the exit error is within the tolerance and the "
+                  "attitude recovered within the run. Campaign wall time "
                   f"{robust['seconds']:.1f} s."),
         table("What each sample draws (study key: distribution)", ("key", "distribution"),
               sorted(robust["distributions"].items())),

@@ -36,7 +36,8 @@ def test_keys_and_targets(result):
         for size in case["static_memory"].values():
             assert size["total"] == size["text"] + size["data"] + size["bss"] > 0
         # a float32 module takes about half the memory of the float64 one
-        ratio = case["static_memory"]["float32"]["total"] / case["static_memory"]["float64"]["total"]
+        memory = case["static_memory"]
+        ratio = memory["float32"]["total"] / memory["float64"]["total"]
         assert 0.4 < ratio < 0.6
         assert case["agreement"]["max_rel_diff"] < 1e-9
         assert "python_over_c_median" in case["ratios"]
