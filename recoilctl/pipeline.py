@@ -356,9 +356,14 @@ def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = 
             robust = None
             if campaign:
                 stage(f"campaign of {campaign} samples")
-                due, jitter = planned_timing(study, build_scenario(study, model, op))
-                planned = {n: candidates[n](due, jitter).gain_table()
-                           if d.gain_table is not None else None for n, d in results.items()}
+                timing = planned_timing(study, build_scenario(study, model, op))
+                single = scenarios.single
+                validated = (tuple(t + single.trigger_latency for t in single.shots),
+                             single.trigger_jitter)
+                # A design planned as it was validated is not built again.
+                planned = {n: None if d.gain_table is None else d.gain_table
+                           if timing == validated else candidates[n](*timing).gain_table()
+                           for n, d in results.items()}
                 with (pool or (lambda: nullcontext((SerialExecutor(), 1))))() as (where, _):
                     robust = assess(study, planned, samples=campaign, pool=where,
                                     progress=flown)

@@ -277,7 +277,9 @@ def evaluate_design(model: PlantModel, op: OperatingPoint, factory: DesignFactor
         for ms in scenarios.jitters_ms:
             jittered = dataclasses.replace(scenarios.single, trigger_jitter=ms * 1e-3)
             try:
-                head = evaluate(model, build(jittered), jittered, **kw).metrics().headline()
+                # The single shot's own delay is the single shot: not flown twice.
+                head = (metrics if ms * 1e-3 == scenarios.single.trigger_jitter else evaluate(
+                    model, build(jittered), jittered, **kw).metrics()).headline()
                 jitter[f"{ms:g}"] = {k: head[k] for k in JITTER_KEYS}
             except Exception as err:  # noqa: BLE001 -- recorded as this part's failure
                 if interrupted():
