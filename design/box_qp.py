@@ -16,9 +16,10 @@ stops, at an exact KKT point, when the guess repeats. From the previous sample's
 an MPC step needs one or two iterations. The method can cycle on a general :math:`H`; after
 ``max_iter`` iterations the primal active-set method (Nocedal & Wright, *Numerical
 Optimization*, Alg. 16.3), which cannot, takes over from the projection of the last iterate:
-it moves along the free-variable Newton step until a bound blocks it, and frees one bound at
-a time whose multiplier has the wrong sign. Its total iterations are capped too (``4 n``);
-a capped solve reports no minimiser.
+it moves along the free-variable Newton step until a bound blocks it (then held), and at
+the minimiser with the held bounds frees the one whose multiplier has the wrong sign the
+most, or stops. Its total iterations are capped too (``4 n``); a capped solve reports no
+minimiser.
 
 The equality-constrained step is solved in whichever space is smaller: over the free
 variables with :math:`H_{FF}`, or over the active ones with the precomputed
@@ -34,7 +35,6 @@ import numpy as np
 from scipy.linalg import solve
 
 _C = 1.0
-_STEP_TOL = 1e-12
 
 
 @dataclass(frozen=True)
@@ -115,21 +115,21 @@ def _primal(hess: np.ndarray, q: np.ndarray, lb: np.ndarray, ub: np.ndarray, u: 
     """Primal active-set iterations from the feasible point ``u`` (module docstring)."""
     upper, lower = u >= ub, u <= lb
     for it in range(done + 1, max_iter + 1):
-        grad = hess @ u + q
-        step = _free_step(hess, grad, ~(upper | lower))
-        if np.max(np.abs(step)) <= _STEP_TOL * (1.0 + np.max(np.abs(u))):
-            # Multipliers -grad: >= 0 at an upper bound, <= 0 at a lower one.
-            wrong = np.where(upper, grad, 0.0) - np.where(lower, grad, 0.0)
-            if not np.any(wrong > 0):
-                return BoxQPResult(u, it, upper, lower)
-            worst = int(np.argmax(wrong))
-            upper[worst] = lower[worst] = False
-            continue
+        step = _free_step(hess, hess @ u + q, ~(upper | lower))
         room = np.where(step > 0, (ub - u) / np.where(step > 0, step, 1.0),
                         np.where(step < 0, (lb - u) / np.where(step < 0, step, 1.0), np.inf))
         block = int(np.argmin(room))
-        alpha = min(1.0, float(room[block]))
-        u = np.clip(u + alpha * step, lb, ub)
-        if alpha < 1.0:
+        if room[block] < 1.0:  # a bound blocks the step: it is held from now on
+            u = np.clip(u + room[block] * step, lb, ub)
             upper[block], lower[block] = step[block] > 0, step[block] < 0
+            continue
+        # The minimiser with these bounds held; multipliers -grad: >= 0 at an upper bound,
+        # <= 0 at a lower one.
+        u = u + step
+        grad = hess @ u + q
+        wrong = np.where(upper, grad, 0.0) - np.where(lower, grad, 0.0)
+        if not np.any(wrong > 0):
+            return BoxQPResult(u, it, upper, lower)
+        worst = int(np.argmax(wrong))
+        upper[worst] = lower[worst] = False
     return BoxQPResult(None, max_iter, upper, lower)

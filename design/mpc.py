@@ -46,6 +46,7 @@ from recoilctl.design.mpc_controller import MPCController, PhaseSolver, linear_t
 from recoilctl.design.mpc_rank import rank_updates
 from recoilctl.linearize.discretize import discretize
 from recoilctl.linearize.linear_model import linearize
+from recoilctl.ocp.limit import POSITION_STATES
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.qp import PreviewQP, condense, prediction, stack
 from recoilctl.ocp.recoil import Pulse
@@ -73,6 +74,43 @@ STATION_LIMITS = {"rad": math.radians(20.0), "rad/s": math.radians(100.0), "m": 
 100 deg/s, position 0.07 m, velocity 0.2 m/s (the yaw keeps the aim-hold 1 deg). Chosen by
 the firing-rate search on the default study (10-shot bursts at 250 Hz, horizon 60): 0.1 m
 gave 0.42 s, 0.07 m 0.384 s, 0.15 m 0.464 s."""
+
+
+@dataclass(frozen=True)
+class StationTuning:
+    """Station-keeping's cost for one plant (:func:`mpc_weights`).
+
+    Parameters
+    ----------
+    limits : Mapping[str, float]
+        Bryson's allowed excursions by state unit (:data:`STATION_LIMITS`).
+    effort_scale : float
+        Factor on the effort and rate weights of :func:`mpc_weights` (1: Bryson's 2 N per
+        control and 10 N per sample).
+    exit_station_m : float or None
+        Bryson's allowed excursion from the station at each projectile's exit [m] (the
+        ``exit_station`` weight); None: not weighed.
+    """
+
+    limits: Mapping[str, float] = field(default_factory=lambda: dict(STATION_LIMITS))
+    effort_scale: float = 1.0
+    exit_station_m: float | None = None
+
+
+STATION_TUNING = {"quad3d": StationTuning(
+    limits={"rad": math.radians(40.0), "rad/s": math.radians(400.0), "m": 0.02, "m/s": 1.0},
+    effort_scale=0.05, exit_station_m=0.003)}
+"""Station-keeping per plant where it differs from :class:`StationTuning`'s default (the
+planar tuning above). quad3d, chosen on ``benchmarks/studies/quad3d_offaxis.toml`` (launcher
+off the roll axis, 10 shots 1 s apart; the 3-D OCP holds 0.0238 m), at horizon 90: the
+default tuning holds the station to 0.044 m; adding the station at exit (3 mm) 0.043 m; with
+the effort /100 too 0.034 m; with position 0.02 m, velocity 1 m/s, tilt 40 deg and rate
+400 deg/s too (weights the quadratic cost no longer spends against the braking tilt) 0.027 m,
+where leaving out the station at exit or the effort scale gives 0.035 m. The effort is /20,
+not /100: 0.0295 m at 15.8 deg of tilt (0.0294 m at the default horizon, 80), while at /100
+the input bounds bind so widely that the primal-dual active-set method cycles on
+``bench codegen``'s quad3d QPs and the primal method behind it needs up to 304 iterations a
+step (at /20: 5 at most). The exit error stays 0.031 deg in every variant."""
 STATION_AIM_WINDOW = 0.01
 """Aim window of station-keeping [s] on each side of the commanded shot: the pointing
 weighs only around the exit, where it decides the hit."""
@@ -100,6 +138,10 @@ class MPCWeights:
         The aim window [s].
     exit : float
         Weight on the pointing error at projectile exit [1/rad^2].
+    exit_station : float
+        Weight on the position's excursion from the station at projectile exit [1/m^2]
+        (the plant's ``x``, ``y``, ``z``): a station-keeping design that meets the kick at
+        the station brakes it as early as the exit allows, rather than being carried past.
     widen_exit : bool
         Under trigger jitter :math:`J`, scale the exit weight by
         :math:`(T_p / (T_p + J))^2` (module docstring): for a design that turns the barrel
@@ -114,6 +156,7 @@ class MPCWeights:
     aim_before: float = 0.1
     aim_after: float = 0.1
     exit: float = 0.0
+    exit_station: float = 0.0
     widen_exit: bool = True
 
 
@@ -129,7 +172,8 @@ def mpc_weights(model: PlantModel, hold: str = "station") -> MPCWeights:
     brake the recoil's momentum between shots: states weigh by :data:`STATION_LIMITS`
     (tilt 20 deg, rate 100 deg/s, position 0.07 m, velocity 0.2 m/s; yaw stays at 1 deg)
     and the aim weight (0.1 deg) covers only :data:`STATION_AIM_WINDOW` on each side of the
-    commanded time, so the pointing counts where it decides the hit.
+    commanded time, so the pointing counts where it decides the hit. A plant in
+    :data:`STATION_TUNING` takes its own limits, effort scale and station weight at exit.
 
     ``hold="aim"`` keeps the barrel on the aim through the shot: removing the recoil's
     horizontal momentum takes tilt, which is pointing error, so the horizontal positions
@@ -148,12 +192,17 @@ def mpc_weights(model: PlantModel, hold: str = "station") -> MPCWeights:
     rate = {k: v * (BRYSON_THRUST / RATE_THRUST) ** 2 for k, v in r.items()}
     aim, exit_weight = 1.0 / math.radians(0.1) ** 2, 1.0 / math.radians(0.001) ** 2
     if hold == "station":
+        tuning = STATION_TUNING.get(model.name, StationTuning())
         for s in model.states:
-            if s.name not in model.actuator_states and s.unit in STATION_LIMITS \
+            if s.name not in model.actuator_states and s.unit in tuning.limits \
                     and s.name not in YAW_STATES:
-                q[s.name] = 1.0 / STATION_LIMITS[s.unit] ** 2
-        return MPCWeights(Q=q, R=r, rate=rate, aim=aim, aim_before=STATION_AIM_WINDOW,
-                          aim_after=STATION_AIM_WINDOW, exit=exit_weight, widen_exit=False)
+                q[s.name] = 1.0 / tuning.limits[s.unit] ** 2
+        scale = tuning.effort_scale
+        station = 0.0 if tuning.exit_station_m is None else 1.0 / tuning.exit_station_m ** 2
+        return MPCWeights(Q=q, R={k: v * scale for k, v in r.items()},
+                          rate={k: v * scale for k, v in rate.items()}, aim=aim,
+                          aim_before=STATION_AIM_WINDOW, aim_after=STATION_AIM_WINDOW,
+                          exit=exit_weight, exit_station=station, widen_exit=False)
     state = model.state_names()
     vertical = "z" if "z" in state else "y"
     for name in ("x", "y", "z"):
@@ -264,7 +313,8 @@ def mpc(model: PlantModel, op: OperatingPoint, *, rate_hz: float, horizon: int,
     q = weight_matrix(weights.Q, model.states, "MPC weights Q", definite=False)
     r = weight_matrix(weights.R, model.controls, "MPC weights R", definite=True)
     s = weight_matrix(weights.rate, model.controls, "MPC weights rate", definite=False)
-    aim, exit_weight = (_scalar(getattr(weights, k), f"MPC weights {k}") for k in ("aim", "exit"))
+    aim, exit_weight, exit_station = (_scalar(getattr(weights, k), f"MPC weights {k}")
+                                      for k in ("aim", "exit", "exit_station"))
     before, after = (_scalar(getattr(weights, k), f"MPC weights {k} [s]")
                      for k in ("aim_before", "aim_after"))
     dt = 1.0 / rate_hz
@@ -304,6 +354,10 @@ def mpc(model: PlantModel, op: OperatingPoint, *, rate_hz: float, horizon: int,
     # and thrusts (~10 N) then condition alike.
     su = (hi - lo) / 2
     cp = pointing_rows(model)
+    # The rows judged at each exit: the pointing, and the station where it is weighed.
+    station = [model.state_index(n) for n in POSITION_STATES if n in model.state_names()] \
+        if exit_station else []
+    judged = np.vstack([cp, np.eye(model.nx)[station]])
     att = [model.state_index(a) for a in model.aim]
     g = np.eye(model.nx)[att] if bound is not None else np.zeros((0, model.nx))
     stage = np.repeat(q[None], horizon, axis=0)
@@ -325,8 +379,10 @@ def mpc(model: PlantModel, op: OperatingPoint, *, rate_hz: float, horizon: int,
         if delay not in index:
             index[delay] = len(profiles)
             profiles.append(shot_profile(
-                lin.A, lin.B * su, kick, cp, pulse, dt=dt, delay=delay, jitter=jitter,
-                aim_before=before, aim_after=after, exit_weight=exit_spread))
+                lin.A, lin.B * su, kick, judged, pulse, dt=dt, delay=delay, jitter=jitter,
+                aim_before=before, aim_after=after,
+                exit_weight=np.r_[np.full(len(cp), exit_spread),
+                                  np.full(len(station), exit_station)]))
     first, phase_of, keys = phases([(k, index[d]) for k, d in timed], profiles, horizon)
     problems = [phase_qp(base, aim * cp.T @ cp, key, profiles) for key in keys]
     # One cost scale for every phase, so that OSQP's tolerances mean the same in each.
@@ -346,7 +402,7 @@ def mpc(model: PlantModel, op: OperatingPoint, *, rate_hz: float, horizon: int,
              "attitude_bound_rad": bound, "input_scale": su.tolist(),
              "weights": {"Q": q.tolist(), "R": r.tolist(), "rate": s.tolist(), "aim": aim,
                          "aim_before_s": before, "aim_after_s": after, "exit": exit_weight,
-                         "widen_exit": bool(weights.widen_exit)},
+                         "exit_station": exit_station, "widen_exit": bool(weights.widen_exit)},
              "Ad": disc.Ad.tolist(), "Bd": disc.Bd.tolist(), "terminal": terminal.tolist(),
              "pointing_rows": cp.tolist(),
              "shot_profiles": [{"delay_s": p.delay, "first_interval": p.first,

@@ -19,6 +19,8 @@ A shot commanded ``delay`` seconds into sample interval :math:`n_c` adds, relati
   :math:`t_j` (the two agree without jitter). With a trigger delay uniform on :math:`[0, J]`
   the exit term is the mean over equally spaced delays of the squared error at each delay's
   own exit instant.
+  The same response through position rows :math:`C_s` in place of :math:`C_p` gives the
+  excursion from the station at the exit, which a station-keeping design may weigh too.
 
 A *phase* is the set of shots in view with their offsets ``p = n_c - k`` from the current
 sample :math:`k`; each phase has fixed QP matrices, so the controller precomputes one QP per
@@ -115,7 +117,7 @@ class ShotProfile:
 
 def shot_profile(a: np.ndarray, b: np.ndarray, e: np.ndarray, cp: np.ndarray, pulse: Pulse, *,
                  dt: float, delay: float, jitter: float, aim_before: float, aim_after: float,
-                 exit_weight: float) -> ShotProfile:
+                 exit_weight: float | np.ndarray) -> ShotProfile:
     """The :class:`ShotProfile` of a shot ``delay`` [s] into its interval (module docstring).
 
     Parameters
@@ -125,7 +127,8 @@ def shot_profile(a: np.ndarray, b: np.ndarray, e: np.ndarray, cp: np.ndarray, pu
     e : numpy.ndarray
         State derivative per newton of recoil, :math:`E b`.
     cp : numpy.ndarray
-        Pointing rows (:func:`pointing_rows`).
+        The rows judged at exit: the pointing rows (:func:`pointing_rows`), and position
+        rows below them where the station at exit is weighed.
     pulse : Pulse
         The recoil pulse.
     dt : float
@@ -134,8 +137,9 @@ def shot_profile(a: np.ndarray, b: np.ndarray, e: np.ndarray, cp: np.ndarray, pu
         Commanded time into the interval and trigger-delay bound [s].
     aim_before, aim_after : float
         Aim window around the commanded time [s].
-    exit_weight : float
-        :math:`\\rho` of the pointing error at exit [1/rad^2], shared by the exit instants.
+    exit_weight : float or numpy.ndarray
+        :math:`\\rho` of each row of ``cp`` at exit [1/row unit^2] (one value: every row),
+        shared by the exit instants.
     """
     first, w = interval_disturbances(a, e, pulse, dt=dt, delay=delay, jitter=jitter)
     force, knots = mean_force(pulse, jitter)
@@ -162,7 +166,8 @@ def shot_profile(a: np.ndarray, b: np.ndarray, e: np.ndarray, cp: np.ndarray, pu
         exit_sample=np.repeat([r[0] for r in rows], mp),
         exit_state=np.vstack([r[1] for r in rows]), exit_input=np.vstack([r[2] for r in rows]),
         exit_offset=np.concatenate([r[3] for r in rows]),
-        exit_weight=np.full(len(rows) * mp, exit_weight / len(rows)))
+        exit_weight=np.tile(np.broadcast_to(np.asarray(exit_weight, dtype=float), (mp,)),
+                            len(rows)) / len(rows))
 
 
 def phases(shots: list[tuple[int, int]], profiles: list[ShotProfile], horizon: int

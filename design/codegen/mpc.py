@@ -12,11 +12,14 @@ A step does what :meth:`recoilctl.design.mpc_controller.MPCController.step` does
    sample on and, if that has not converged after ``MAX_ITERATIONS`` iterations (the method
    can cycle), once more from :math:`U^\\star`'s violated bounds, each iteration solved in the
    active space (:mod:`recoilctl.design.codegen.mpc_linalg`);
-4. when neither start has converged after ``MAX_ITERATIONS`` iterations, the LQR fallback
+4. when neither start has converged, the primal active-set method, which cannot cycle, from
+   the projection of the last iterate, up to ``PRIMAL_ITERATIONS`` = :math:`4 n_v`
+   iterations (as :mod:`recoilctl.design.box_qp` does);
+5. when that is capped too (or a pivot is not positive), the LQR fallback
    :math:`u = \\mathrm{clip}(u^* - K (x - x^*))`, counted in ``fallbacks``.
 
-Where Python would hand a capped solve to its primal active-set method and then to OSQP, the
-C module applies the fallback at once: the two agree whenever the cap is not reached.
+Where Python would hand a capped solve to OSQP, the C module applies the fallback at once:
+the two agree whenever the caps are not reached.
 
 **Layouts.** ``dense`` stores every phase's law :math:`(M_p, m_p)` and packed
 :math:`H_p^{-1}`: :math:`n_v n_s + n_v + n_v (n_v + 1) / 2` reals a phase. ``rank`` stores
@@ -205,14 +208,17 @@ static void {p}_columns(int ph, int nt)
 
 def generate(controller: Controller, model: Any, *, name: str, prefix: str,
              precision: str = "float64", study_params: Mapping[str, Any],
-             max_iterations: int | None = None, layout: str | None = None) -> GeneratedCode:
+             max_iterations: int | None = None, primal_iterations: int | None = None,
+             layout: str | None = None) -> GeneratedCode:
     """The C module of an :class:`~recoilctl.design.mpc_controller.MPCController` (module
     docstring).
 
     Parameters
     ----------
     max_iterations : int, optional
-        Cap of the active-set iterations per step; default the controller's own.
+        Cap of the primal-dual active-set iterations per start; default the controller's own.
+    primal_iterations : int, optional
+        Cap of the primal active-set iterations after them; default :math:`4 n_v`.
     layout : str, optional
         ``"rank"`` or ``"dense"`` (module docstring); default :func:`layout_of`.
 
@@ -229,13 +235,16 @@ def generate(controller: Controller, model: Any, *, name: str, prefix: str,
     cap = data.active_set_iterations if max_iterations is None else int(max_iterations)
     if cap < 0:
         raise CodegenError(f"max_iterations must be >= 0 (got {max_iterations!r})")
+    nv = data.phases[0].n_inputs
+    primal = 4 * nv if primal_iterations is None else int(primal_iterations)
+    if primal < 0:
+        raise CodegenError(f"primal_iterations must be >= 0 (got {primal_iterations!r})")
     layout = layout_of(data) if layout is None else layout
     if layout not in LAYOUTS:
         raise CodegenError(f"layout must be one of {', '.join(LAYOUTS)} (got {layout!r})")
     em = Emitter(prefix, precision)
     p, P, r, n = prefix, prefix.upper(), em.real, em.num
     nx, nu = model.nx, model.nu
-    nv = data.phases[0].n_inputs
     ns, nph, horizon = nx + nu, len(data.phases), nv // nu
     lb, ub = _check(data, nv, nu)
     updates = data.rank_updates
@@ -285,6 +294,7 @@ def generate(controller: Controller, model: Any, *, name: str, prefix: str,
                  f"static struct {{\n    {r} sv[{ns}];\n    {r} cand[{nv}];\n"
                  f"    {r} u[{nv}];\n    {r} lam[{nv}];\n    {r} rhs[{nv}];\n"
                  f"    {r} chol[{nv * (nv + 1) // 2}];\n    int idx[{nv}];\n"
+                 f"    {r} x[{nv}];\n"
                  f"    unsigned char up[{nv}];\n    unsigned char lo[{nv}];\n{rank_ws}}} ws;\n")
     if rank:
         decl = f"    const int nt = N_TERMS[ph];\n    const {r} *hinv = HINV;\n"
@@ -341,6 +351,12 @@ def generate(controller: Controller, model: Any, *, name: str, prefix: str,
                                 &more);
             s->iterations += more;
         }}
+        if (!solved) {{
+            /* the primal method from the last iterate: it cannot cycle */
+            solved = {p}_primal_qp(hinv, ws.cand, s->upper, s->lower, {P}_PRIMAL_ITERATIONS,
+                                   &more);
+            s->iterations += more;
+        }}
         s->qp_solves += 1;
         if (solved) {{
             s->warm = 1;
@@ -395,7 +411,8 @@ def generate(controller: Controller, model: Any, *, name: str, prefix: str,
            *data_doc,
            "takes U*'s first move when U* is inside the input box, else solves the box QP by",
            "the primal-dual active-set method warm-started from the last sample's active set,",
-           "and applies the LQR fallback (counted) when that has not converged.",
+           "then, should that cycle, by the primal active-set method, and applies the LQR",
+           "fallback (counted) when neither has converged.",
            "",
            "t_since_trigger_or_negative [s]: t - t_trigger for the commanded trigger whose",
            f"window holds this sample, -LOOKAHEAD_S = {-lookahead!r} <= t - t_trigger <= "
@@ -405,8 +422,9 @@ def generate(controller: Controller, model: Any, *, name: str, prefix: str,
            "sample instant. Triggers closer than LOOKAHEAD_S + HOLD_S + one sample would",
            "share a horizon, which this module does not preview.",
            "",
-           f"Worst case: 2 x MAX_ITERATIONS = {2 * cap} active-set iterations a step (warm",
-           "start, then once cold if the warm one has not converged), each one",
+           f"Worst case: 2 x MAX_ITERATIONS + PRIMAL_ITERATIONS = {2 * cap + primal} "
+           "active-set",
+           "iterations a step (warm start, then once cold, then the primal method), each one",
            f"Cholesky of at most {nv} x {nv} and two products (< {flops} flops), then the",
            f"fallback; the unconstrained step is one product of {nv} x {ns}.",
            *update_doc,
@@ -424,7 +442,9 @@ def generate(controller: Controller, model: Any, *, name: str, prefix: str,
                "view [s]"),
               ("HOLD_S", n(hold), "how long after its trigger a shot stays in view [s]"),
               ("SHOT_DELAY_S", n(delay), "commanded trigger time after its sample instant [s]"),
-              ("MAX_ITERATIONS", str(cap), "active-set iterations per start (warm, then cold) "
+              ("MAX_ITERATIONS", str(cap), "primal-dual active-set iterations per start (warm, "
+               "then cold)"),
+              ("PRIMAL_ITERATIONS", str(primal), "primal active-set iterations after them, "
                "before the fallback"),
               ("HORIZON", str(horizon), "prediction horizon [samples]"),
               ("N_PHASES", str(nph), "precomputed QPs"),
@@ -443,5 +463,6 @@ def generate(controller: Controller, model: Any, *, name: str, prefix: str,
             "inputs": nv, "previews": bool(table), "layout": layout, "rank": width,
             "terms": len(updates.rows) if rank else 0}
     return GeneratedCode(name=name, prefix=prefix, kind=controller.kind, precision=precision,
-                         header=header, source=source, stats=STATS, max_iterations=2 * cap,
+                         header=header, source=source, stats=STATS,
+                         max_iterations=2 * cap + primal,
                          meta=meta)

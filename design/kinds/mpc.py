@@ -24,21 +24,25 @@ from recoilctl.ocp.mount import recoil_input
 from recoilctl.ocp.recoil import ANALYTIC_SHAPES, pulse
 from recoilctl.ocp.trim import OperatingPoint
 
-HORIZON = {"planar3dof": 60, "quad3d": 40}
-"""Default horizon [samples] per plant: 0.24 s (planar) and 0.16 s (quad3d) at 250 Hz cover
-the motor lag and the pre-spin."""
+HORIZON = {"planar3dof": 60, "quad3d": 80}
+"""Default horizon [samples] per plant: 0.24 s (planar) at 250 Hz covers the motor lag and the
+pre-spin; quad3d's 0.32 s also covers the lean that meets each kick moving against it. On the
+off-axis study (10 shots 1 s apart; the 3-D OCP holds 0.0238 m) with the station tuning of
+:data:`recoilctl.design.mpc.STATION_TUNING` the station excursion is 0.053 m at 60 samples
+(and 21 deg of tilt), 0.040 m at 65, 0.028 m at 70, 0.029 m at 80 and 0.030 m at 90; the old
+40 samples held 0.101 m with the planar tuning. 80 keeps a margin above the knee at 65-70."""
 DEFAULT_HORIZON = 60
 
 MATRICES = ("Q", "R", "rate")
 """The cost's weights by signal name (:class:`recoilctl.design.mpc.MPCWeights`)."""
-SCALARS = {"aim": "aim", "exit": "exit", "aim_before_s": "aim_before",
-           "aim_after_s": "aim_after"}
+SCALARS = {"aim": "aim", "exit": "exit", "exit_station": "exit_station",
+           "aim_before_s": "aim_before", "aim_after_s": "aim_after"}
 """The cost's scalars: study key (the gain table's name) -> :class:`MPCWeights` field."""
 
 
 def parse_weights(value: Any) -> dict[str, Any]:
     """``{Q = {state = w}, R = {control = w}, rate = {control = w}, aim = w, exit = w,
-    aim_before_s = s, aim_after_s = s}``, each >= 0 (names are checked when the MPC is
+    exit_station = w, aim_before_s = s, aim_after_s = s}``, each >= 0 (names are checked when the MPC is
     built)."""
     if not isinstance(value, dict):
         raise OptionError(f"must be a table (got {type(value).__name__})")
@@ -76,7 +80,7 @@ def weights_of(model: PlantModel, given: Mapping[str, Any], hold: str = "station
 
 
 OPTIONS = (
-    Option("horizon", "samples", "prediction horizon; default 60 samples (40 on quad3d)",
+    Option("horizon", "samples", "prediction horizon; default 60 samples (80 on quad3d)",
            parse_count),
     Option("preview", "1", "plan through the scenario's known shots (default true)",
            parse_flag),
@@ -85,7 +89,8 @@ OPTIONS = (
            "the vehicle drifts)", parse_hold),
     Option("weights", "1/unit^2", "the cost's entries replaced by name: {Q = {state = w}, "
            "R = {control = w}, rate = {control = w}, aim = w, exit = w [1/rad^2], "
-           "aim_before_s = s, aim_after_s = s [s]}; default the hold's Bryson cost",
+           "exit_station = w [1/m^2], aim_before_s = s, aim_after_s = s [s]}; default the "
+           "hold's Bryson cost",
            parse_weights),
 )
 
@@ -123,7 +128,8 @@ def rebuild(table: GainTable, model: PlantModel, op: OperatingPoint,
     extra, w = table.extra, table.extra["weights"]
     weights = MPCWeights(Q=np.asarray(w["Q"]), R=np.asarray(w["R"]), rate=np.asarray(w["rate"]),
                          aim=w["aim"], aim_before=w["aim_before_s"], aim_after=w["aim_after_s"],
-                         exit=w["exit"], widen_exit=w.get("widen_exit", True))
+                         exit=w["exit"], exit_station=w.get("exit_station", 0.0),
+                         widen_exit=w.get("widen_exit", True))
     return mpc(model, op, rate_hz=table.rate_hz, horizon=extra["horizon"],
                shots=tuple(extra["shots_s"]), pulse=kick,
                recoil_input=recoil_input(model, offset=launcher.get("offset") or 0.0),

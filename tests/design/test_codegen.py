@@ -175,7 +175,7 @@ def test_iteration_cap_is_honoured_and_the_fallback_taken_and_counted(tmp_path):
     evaluate(model, full, scenario, trim_u=op.u)
     assert full.counters()["fallbacks"] == 0 and full.counters()["iterations_max"] >= 2
     capped_code = generate(ctrl, model, name="capped", prefix="capped", study_params=params,
-                           max_iterations=1)
+                           max_iterations=1, primal_iterations=0)
     assert capped_code.max_iterations == 2 and "MAX_ITERATIONS 1" in capped_code.header
     capped = CompiledController(capped_code, ctrl, directory=tmp_path / "capped",
                                 shots=study.scenario.shots)
@@ -195,6 +195,25 @@ def test_iteration_cap_is_honoured_and_the_fallback_taken_and_counted(tmp_path):
     counters = capped.counters()
     assert fell == counters["fallbacks"] > 0 and counters["iterations_max"] <= 2
     assert counters["qp_solves"] >= counters["fallbacks"]
+
+
+def test_the_primal_method_takes_over_from_a_capped_primal_dual_one(tmp_path):
+    """One primal-dual iteration a start converges at few steps; the primal active-set method
+    then finds the minimiser DAQP finds in Python, with no fallback."""
+    study = load_study(None, ("controller.kind=mpc", "controller.horizon=20",
+                              'controller.hold="aim"', *SHORT))
+    model = build_plant(study)
+    op = operating_point(model)
+    ctrl = build_controller(study, model, op)
+    code = generate(ctrl, model, name="primal", prefix="primal",
+                    study_params=export_params(study), max_iterations=1)
+    nv = code.meta["inputs"]  # 4 nv primal iterations, as the Python box QP's
+    assert f"PRIMAL_ITERATIONS {4 * nv}" in code.header and code.max_iterations == 2 + 4 * nv
+    _, shadow, _, _ = _closed_loop(study, model, op, ctrl, tmp_path, code=code)
+    _, u_c, u_py = shadow.differences()
+    np.testing.assert_allclose(u_c, u_py, rtol=1e-9, atol=1e-12 * float(model.u_max.max()))
+    counters = shadow.stats()
+    assert counters["fallbacks"] == 0 and counters["iterations_max"] > 2
 
 
 def test_sanitizers_find_nothing_in_the_mpc(quad_study_file, tmp_path):

@@ -70,18 +70,44 @@ def test_unconstrained_mpc_is_the_lqr_law(dx):
 
 
 def test_unconstrained_mpc_is_the_lqr_law_for_quad3d():
-    """The same with squared rotor speeds (~1e6 rad^2/s^2): the input scaling is exact."""
+    """The same with squared rotor speeds (~1e6 rad^2/s^2): the input scaling is exact (with
+    Bryson's effort weight: the station tuning's, 20 times lighter, conditions the condensed
+    Hessian worse, and the two laws then agree to less)."""
     model = quad3d.build()
     op = operating_point(model)
-    weights = mpc_weights(model)
+    weights = mpc_weights(model, "aim")
     plain = MPCWeights(Q=weights.Q, R=weights.R)
     ref = lqr(model, op, Q=plain.Q, R=plain.R, rate_hz=RATE)
     ctrl = mpc(model, op, rate_hz=RATE, horizon=15, weights=plain)
     x = op.x.copy()
     x[model.state_index("phi")], x[model.state_index("r")] = 0.01, -0.02
     u, _ = ctrl.step(0.0, x, op.u)
+    assert np.all(u < model.u_max) and np.all(u > model.u_min)  # unconstrained indeed
     np.testing.assert_allclose(u, op.u - ref.K @ (x - op.x), rtol=0,
                                atol=1e-8 * model.params.gamma_max)
+
+
+def test_quad3d_station_keeping_weighs_the_station_at_each_exit():
+    """quad3d's station tuning adds x, y, z at the exit below the pointing rows, weighed as
+    its 3 mm; the planar tuning weighs no station at exit."""
+    model = quad3d.build()
+    op = operating_point(model)
+    weights = mpc_weights(model)
+    assert weights.exit_station == pytest.approx(1.0 / 0.003 ** 2)
+    assert mpc_weights(PLANAR).exit_station == 0.0
+    ctrl = mpc(model, op, rate_hz=RATE, horizon=12, shots=(SHOT,), pulse=PISTOL,
+               recoil_input=recoil_input(model), weights=weights)
+    prof = ctrl.gain_table().extra["shot_profiles"][0]
+    assert len(prof["exit_weight"]) == 6  # one exit instant: 3 pointing rows, x, y, z
+    np.testing.assert_allclose(prof["exit_weight"][3:], weights.exit_station, rtol=1e-12)
+    pos = [model.state_index(n) for n in ("x", "y", "z")]
+    rows = np.asarray(prof["exit_state"])[3:]
+    # e^(A tau) over the exit's fraction of a sample: the position rows, moved by velocity
+    # (tau to first order; the drag's c tau / 2 is 3e-5 of it)
+    np.testing.assert_allclose(rows[:, pos], np.eye(3), atol=1e-12)
+    vel = [model.state_index(n) for n in ("x_dot", "y_dot", "z_dot")]
+    tau = SHOT + PISTOL.duration - math.floor((SHOT + PISTOL.duration) * RATE) / RATE
+    np.testing.assert_allclose(rows[:, vel], tau * np.eye(3), rtol=1e-4, atol=1e-12)
 
 
 def test_binding_attitude_bound_is_met_or_falls_back():

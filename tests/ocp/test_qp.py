@@ -163,13 +163,16 @@ def test_mean_force_is_the_average_of_delayed_pulses(jitter):
     np.testing.assert_allclose(total, [PISTOL.impulse], rtol=1e-10)
 
 
-def test_exit_row_is_the_pointing_error_at_the_exit_instant():
-    """c x_j + d u_j + f equals the exact linear response at t_f + T_p from (x_j, u_j)."""
-    cp = pointing_rows(PLANAR)
+def test_exit_rows_are_the_pointing_error_and_station_at_the_exit_instant():
+    """c x_j + d u_j + f equals the exact linear response at t_f + T_p from (x_j, u_j), for
+    the pointing row and for position rows (the station at exit), each with its weight."""
+    state = PLANAR.state_names()
+    cp = np.vstack([pointing_rows(PLANAR), np.eye(PLANAR.nx)[[state.index("x"),
+                                                                 state.index("y")]]])
     delay = 0.0036  # the exit (4.19 ms) falls in the next interval
     prof = shot_profile(LIN.A, LIN.B, KICK, cp, PISTOL, dt=DT, delay=delay, jitter=0.0,
-                        aim_before=0.05, aim_after=0.05, exit_weight=1.0)
-    assert prof.exit_sample.tolist() == [1]
+                        aim_before=0.05, aim_after=0.05, exit_weight=np.array([1.0, 2.0, 3.0]))
+    assert prof.exit_sample.tolist() == [1, 1, 1] and prof.exit_weight.tolist() == [1, 2, 3]
     rng = np.random.default_rng(5)
     x0, u0 = 0.01 * rng.standard_normal(PLANAR.nx), rng.standard_normal(PLANAR.nu)
     # x_1 as the prediction has it: x_0 propagated with u_0 held, plus w_0.
@@ -179,8 +182,9 @@ def test_exit_row_is_the_pointing_error_at_the_exit_instant():
     exact = solve_ivp(lambda t, x: LIN.A @ x + LIN.B @ u0 + KICK * PISTOL.force(t - delay),
                       (0.0, t_exit), x0, method="DOP853", rtol=1e-12, atol=1e-14,
                       max_step=PISTOL.duration / 50).y[:, -1]
-    row = prof.exit_state[0] @ x1 + prof.exit_input[0] @ u0 + prof.exit_offset[0]
-    np.testing.assert_allclose(row, cp[0] @ exact, rtol=1e-6, atol=1e-10)
+    rows = prof.exit_state @ x1 + prof.exit_input @ u0 + prof.exit_offset
+    np.testing.assert_allclose(rows, cp @ exact, rtol=1e-6, atol=1e-10)
+    assert np.all(np.abs(cp @ exact - cp @ x1) > 1e-6)  # the instant matters to every row
 
 
 def test_phases_cover_the_shot_and_place_its_disturbance():
