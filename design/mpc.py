@@ -75,42 +75,6 @@ STATION_LIMITS = {"rad": math.radians(20.0), "rad/s": math.radians(100.0), "m": 
 the firing-rate search on the default study (10-shot bursts at 250 Hz, horizon 60): 0.1 m
 gave 0.42 s, 0.07 m 0.384 s, 0.15 m 0.464 s."""
 
-
-@dataclass(frozen=True)
-class StationTuning:
-    """Station-keeping's cost for one plant (:func:`mpc_weights`).
-
-    Parameters
-    ----------
-    limits : Mapping[str, float]
-        Bryson's allowed excursions by state unit (:data:`STATION_LIMITS`).
-    effort_scale : float
-        Factor on the effort and rate weights of :func:`mpc_weights` (1: Bryson's 2 N per
-        control and 10 N per sample).
-    exit_station_m : float or None
-        Bryson's allowed excursion from the station at each projectile's exit [m] (the
-        ``exit_station`` weight); None: not weighed.
-    """
-
-    limits: Mapping[str, float] = field(default_factory=lambda: dict(STATION_LIMITS))
-    effort_scale: float = 1.0
-    exit_station_m: float | None = None
-
-
-STATION_TUNING = {"quad3d": StationTuning(
-    limits={"rad": math.radians(40.0), "rad/s": math.radians(400.0), "m": 0.02, "m/s": 1.0},
-    effort_scale=0.05, exit_station_m=0.003)}
-"""Station-keeping per plant where it differs from :class:`StationTuning`'s default (the
-planar tuning above). quad3d, chosen on ``benchmarks/studies/quad3d_offaxis.toml`` (launcher
-off the roll axis, 10 shots 1 s apart; the 3-D OCP holds 0.0238 m), at horizon 90: the
-default tuning holds the station to 0.044 m; adding the station at exit (3 mm) 0.043 m; with
-the effort /100 too 0.034 m; with position 0.02 m, velocity 1 m/s, tilt 40 deg and rate
-400 deg/s too (weights the quadratic cost no longer spends against the braking tilt) 0.027 m,
-where leaving out the station at exit or the effort scale gives 0.035 m. The effort is /20,
-not /100: 0.0295 m at 15.8 deg of tilt (0.0294 m at the default horizon, 80), while at /100
-the input bounds bind so widely that the primal-dual active-set method cycles on
-``bench codegen``'s quad3d QPs and the primal method behind it needs up to 304 iterations a
-step (at /20: 5 at most). The exit error stays 0.031 deg in every variant."""
 STATION_AIM_WINDOW = 0.01
 """Aim window of station-keeping [s] on each side of the commanded shot: the pointing
 weighs only around the exit, where it decides the hit."""
@@ -172,8 +136,7 @@ def mpc_weights(model: PlantModel, hold: str = "station") -> MPCWeights:
     brake the recoil's momentum between shots: states weigh by :data:`STATION_LIMITS`
     (tilt 20 deg, rate 100 deg/s, position 0.07 m, velocity 0.2 m/s; yaw stays at 1 deg)
     and the aim weight (0.1 deg) covers only :data:`STATION_AIM_WINDOW` on each side of the
-    commanded time, so the pointing counts where it decides the hit. A plant in
-    :data:`STATION_TUNING` takes its own limits, effort scale and station weight at exit.
+    commanded time, so the pointing counts where it decides the hit.
 
     ``hold="aim"`` keeps the barrel on the aim through the shot: removing the recoil's
     horizontal momentum takes tilt, which is pointing error, so the horizontal positions
@@ -192,17 +155,12 @@ def mpc_weights(model: PlantModel, hold: str = "station") -> MPCWeights:
     rate = {k: v * (BRYSON_THRUST / RATE_THRUST) ** 2 for k, v in r.items()}
     aim, exit_weight = 1.0 / math.radians(0.1) ** 2, 1.0 / math.radians(0.001) ** 2
     if hold == "station":
-        tuning = STATION_TUNING.get(model.name, StationTuning())
         for s in model.states:
-            if s.name not in model.actuator_states and s.unit in tuning.limits \
+            if s.name not in model.actuator_states and s.unit in STATION_LIMITS \
                     and s.name not in YAW_STATES:
-                q[s.name] = 1.0 / tuning.limits[s.unit] ** 2
-        scale = tuning.effort_scale
-        station = 0.0 if tuning.exit_station_m is None else 1.0 / tuning.exit_station_m ** 2
-        return MPCWeights(Q=q, R={k: v * scale for k, v in r.items()},
-                          rate={k: v * scale for k, v in rate.items()}, aim=aim,
-                          aim_before=STATION_AIM_WINDOW, aim_after=STATION_AIM_WINDOW,
-                          exit=exit_weight, exit_station=station, widen_exit=False)
+                q[s.name] = 1.0 / STATION_LIMITS[s.unit] ** 2
+        return MPCWeights(Q=q, R=r, rate=rate, aim=aim, aim_before=STATION_AIM_WINDOW,
+                          aim_after=STATION_AIM_WINDOW, exit=exit_weight, widen_exit=False)
     state = model.state_names()
     vertical = "z" if "z" in state else "y"
     for name in ("x", "y", "z"):

@@ -6,6 +6,7 @@ plain values and never a study.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, Mapping
 
 import numpy as np
@@ -60,8 +61,12 @@ def design_spec(study: Study, model: PlantModel, op: OperatingPoint) -> DesignSp
                       recoil_input=kick(study, model))
 
 
-def build_controller(study: Study, model: PlantModel, op: OperatingPoint) -> Controller | None:
-    """The study's controller around ``op`` (``None`` when the study has none).
+def build_controller(study: Study, model: PlantModel, op: OperatingPoint, *,
+                     timing: tuple[tuple[float, ...], float] | None = None
+                     ) -> Controller | None:
+    """The study's controller around ``op`` (``None`` when the study has none), told the
+    study's shots, or ``timing``'s ``(shots [s], jitter [s])`` (a scenario's, as the main job
+    flies it).
 
     Raises
     ------
@@ -70,8 +75,11 @@ def build_controller(study: Study, model: PlantModel, op: OperatingPoint) -> Con
     """
     if study.controller is None:
         return None
+    spec = design_spec(study, model, op)
+    if timing is not None:
+        spec = dataclasses.replace(spec, shots=tuple(timing[0]), jitter=timing[1])
     try:
-        return registry.kind(study.controller.kind).build(design_spec(study, model, op))
+        return registry.kind(study.controller.kind).build(spec)
     except ControllerError as err:
         raise StudyError(f"controller: {err}") from None
 
@@ -119,7 +127,7 @@ def design_candidates(study: Study, model: PlantModel, op: OperatingPoint, *,
     designs: dict[str, DesignFactory] = {}
     if study.controller is not None:
         designs[f"study-{study.controller.kind}"] = (
-            lambda shots, jitter: build_controller(study, model, op))
+            lambda shots, jitter: build_controller(study, model, op, timing=(shots, jitter)))
     base = CandidateBase(model=model, op=op, rate_hz=rate_of(study),
                          pulse=study.launcher.pulse if study.launcher else None,
                          recoil_input=kick(study, model), tuned=tuned)

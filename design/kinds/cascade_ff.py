@@ -28,7 +28,7 @@ from recoilctl.ocp.trim import OperatingPoint
 NAME = "cascade-ff"
 OPTIONS = plain.OPTIONS + (
     Option("horizon", "samples", "the preview MPC's horizon and the profile's lead; default "
-           "the mpc kind's (60 samples, 80 on quad3d)", parse_count),)
+           "the mpc kind's (60 samples, 40 on quad3d)", parse_count),)
 
 
 def with_feedforward(model: PlantModel, op: OperatingPoint, settings: CascadeSettings, *,

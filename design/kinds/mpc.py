@@ -24,13 +24,9 @@ from recoilctl.ocp.mount import recoil_input
 from recoilctl.ocp.recoil import ANALYTIC_SHAPES, pulse
 from recoilctl.ocp.trim import OperatingPoint
 
-HORIZON = {"planar3dof": 60, "quad3d": 80}
-"""Default horizon [samples] per plant: 0.24 s (planar) at 250 Hz covers the motor lag and the
-pre-spin; quad3d's 0.32 s also covers the lean that meets each kick moving against it. On the
-off-axis study (10 shots 1 s apart; the 3-D OCP holds 0.0238 m) with the station tuning of
-:data:`recoilctl.design.mpc.STATION_TUNING` the station excursion is 0.053 m at 60 samples
-(and 21 deg of tilt), 0.040 m at 65, 0.028 m at 70, 0.029 m at 80 and 0.030 m at 90; the old
-40 samples held 0.101 m with the planar tuning. 80 keeps a margin above the knee at 65-70."""
+HORIZON = {"planar3dof": 60, "quad3d": 40}
+"""Default horizon [samples] per plant: 0.24 s (planar) and 0.16 s (quad3d) at 250 Hz cover
+the motor lag and the pre-spin."""
 DEFAULT_HORIZON = 60
 
 MATRICES = ("Q", "R", "rate")
@@ -42,8 +38,8 @@ SCALARS = {"aim": "aim", "exit": "exit", "exit_station": "exit_station",
 
 def parse_weights(value: Any) -> dict[str, Any]:
     """``{Q = {state = w}, R = {control = w}, rate = {control = w}, aim = w, exit = w,
-    exit_station = w, aim_before_s = s, aim_after_s = s}``, each >= 0 (names are checked when the MPC is
-    built)."""
+    exit_station = w, aim_before_s = s, aim_after_s = s}``, each >= 0 (names are checked when
+    the MPC is built)."""
     if not isinstance(value, dict):
         raise OptionError(f"must be a table (got {type(value).__name__})")
     out: dict[str, Any] = {}
@@ -80,7 +76,7 @@ def weights_of(model: PlantModel, given: Mapping[str, Any], hold: str = "station
 
 
 OPTIONS = (
-    Option("horizon", "samples", "prediction horizon; default 60 samples (80 on quad3d)",
+    Option("horizon", "samples", "prediction horizon; default 60 samples (40 on quad3d)",
            parse_count),
     Option("preview", "1", "plan through the scenario's known shots (default true)",
            parse_flag),

@@ -70,12 +70,10 @@ def test_unconstrained_mpc_is_the_lqr_law(dx):
 
 
 def test_unconstrained_mpc_is_the_lqr_law_for_quad3d():
-    """The same with squared rotor speeds (~1e6 rad^2/s^2): the input scaling is exact (with
-    Bryson's effort weight: the station tuning's, 20 times lighter, conditions the condensed
-    Hessian worse, and the two laws then agree to less)."""
+    """The same with squared rotor speeds (~1e6 rad^2/s^2): the input scaling is exact."""
     model = quad3d.build()
     op = operating_point(model)
-    weights = mpc_weights(model, "aim")
+    weights = mpc_weights(model)
     plain = MPCWeights(Q=weights.Q, R=weights.R)
     ref = lqr(model, op, Q=plain.Q, R=plain.R, rate_hz=RATE)
     ctrl = mpc(model, op, rate_hz=RATE, horizon=15, weights=plain)
@@ -87,19 +85,24 @@ def test_unconstrained_mpc_is_the_lqr_law_for_quad3d():
                                atol=1e-8 * model.params.gamma_max)
 
 
-def test_quad3d_station_keeping_weighs_the_station_at_each_exit():
-    """quad3d's station tuning adds x, y, z at the exit below the pointing rows, weighed as
-    its 3 mm; the planar tuning weighs no station at exit."""
+def test_the_station_at_exit_adds_position_rows_below_the_pointing_rows():
+    """``exit_station`` adds x, y, z at each exit below quad3d's three pointing rows, with its
+    weight; without it there are none (the default tunings)."""
     model = quad3d.build()
     op = operating_point(model)
-    weights = mpc_weights(model)
-    assert weights.exit_station == pytest.approx(1.0 / 0.003 ** 2)
-    assert mpc_weights(PLANAR).exit_station == 0.0
-    ctrl = mpc(model, op, rate_hz=RATE, horizon=12, shots=(SHOT,), pulse=PISTOL,
-               recoil_input=recoil_input(model), weights=weights)
-    prof = ctrl.gain_table().extra["shot_profiles"][0]
+    base = mpc_weights(model)
+    assert base.exit_station == 0.0 and mpc_weights(PLANAR, "aim").exit_station == 0.0
+    profiles = {}
+    for station in (0.0, 1.0 / 0.003 ** 2):
+        ctrl = mpc(model, op, rate_hz=RATE, horizon=12, shots=(SHOT,), pulse=PISTOL,
+                   recoil_input=recoil_input(model),
+                   weights=dataclasses.replace(base, exit_station=station))
+        profiles[station] = ctrl.gain_table().extra["shot_profiles"][0]
+    assert len(profiles[0.0]["exit_weight"]) == 3
+    prof = profiles[1.0 / 0.003 ** 2]
     assert len(prof["exit_weight"]) == 6  # one exit instant: 3 pointing rows, x, y, z
-    np.testing.assert_allclose(prof["exit_weight"][3:], weights.exit_station, rtol=1e-12)
+    np.testing.assert_allclose(prof["exit_weight"][:3], profiles[0.0]["exit_weight"])
+    np.testing.assert_allclose(prof["exit_weight"][3:], 1.0 / 0.003 ** 2, rtol=1e-12)
     pos = [model.state_index(n) for n in ("x", "y", "z")]
     rows = np.asarray(prof["exit_state"])[3:]
     # e^(A tau) over the exit's fraction of a sample: the position rows, moved by velocity

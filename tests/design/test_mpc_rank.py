@@ -62,9 +62,7 @@ def test_the_terms_are_the_aim_samples_and_exit_rows_shared_by_every_phase(stati
     plant, horizon, ctrl = station
     updates = ctrl.solver_data().rank_updates
     directions = 1 if plant == "planar3dof" else 2  # a roll about a forward barrel moves nothing
-    # one pointing row per aim angle, no jitter; quad3d's station tuning also weighs the
-    # position (x, y, z) at the exit
-    exit_rows = 1 if plant == "planar3dof" else 3 + 3
+    exit_rows = 1 if plant == "planar3dof" else 3   # one pointing row per aim angle, no jitter
     # the aim window of +-0.01 s around a shot on a sample covers samples -2 .. 2
     assert updates.rank == 5 * directions + exit_rows
     # one aim term per sample 1 .. N and direction, one exit row per interval 0 .. N-1
