@@ -74,7 +74,6 @@ STATION_LIMITS = {"rad": math.radians(20.0), "rad/s": math.radians(100.0), "m": 
 100 deg/s, position 0.07 m, velocity 0.2 m/s (the yaw keeps the aim-hold 1 deg). Chosen by
 the firing-rate search on the default study (10-shot bursts at 250 Hz, horizon 60): 0.1 m
 gave 0.42 s, 0.07 m 0.384 s, 0.15 m 0.464 s."""
-
 STATION_AIM_WINDOW = 0.01
 """Aim window of station-keeping [s] on each side of the commanded shot: the pointing
 weighs only around the exit, where it decides the hit."""

@@ -141,3 +141,16 @@ def test_reruns_give_the_same_numbers():
     for name in designs:
         a, b = (json.loads(json.dumps(r[name].as_dict())) for r in runs)
         assert a == b, name
+
+
+def test_the_studys_own_preview_design_plans_the_shots_it_is_flown_with():
+    """The firing-rate search respaces the burst: the study's MPC must plan those shots, not
+    the study's own (as every candidate does)."""
+    study = load_study(None, ("controller.kind=mpc", "controller.horizon=20",
+                              "scenario.trigger_latency=0.001"))
+    model = build_plant(study)
+    op = operating_point(model)
+    factory = design_candidates(study, model, op, tuned=None)["study-mpc"]
+    assert study.scenario.shots == (0.5,)
+    table = factory((0.8, 1.1), 0.002).gain_table()
+    assert table.extra["shots_s"] == [0.8, 1.1] and table.extra["jitter_s"] == 0.002
