@@ -71,6 +71,7 @@ from scipy.linalg import expm
 
 from recoilctl.design.allocation import Airframe, airframe, rotors_from_parameters, wrench_matrix
 from recoilctl.design.controller import Controller, ControllerError
+from recoilctl.design.evaluator import Evaluator
 from recoilctl.design.gains import Gain, GainTable
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.signals import Signal
@@ -388,7 +389,7 @@ class Cascade(Controller):
         self.setpoint = MappingProxyType(dict(setpoint))
         self.saturate, self.feedforward = saturate, feedforward
         self.divider = divider
-        self._parts = parts
+        self._parts = Evaluator(parts)
         self._d = discrete
         self._n_filter = sum(len(b.names) for b in blocks)
         self._clamp = [(sum(len(bb.names) for bb in blocks[:i]) + b.integrator, b.limit)
@@ -400,21 +401,21 @@ class Cascade(Controller):
                    ) -> tuple[np.ndarray, np.ndarray]:
         """Normalised command (thrust, torque per axis) and next internal state at sample
         ``t``, feed-forward included."""
-        rate_sp, rates, thrust = (np.asarray(v, float).ravel() for v in self._parts(x))
+        rate_sp, rates, thrust = self._parts(x)
         nf = self._n_filter
         zf = z[:nf]
         if self.divider > 1:
             k = int(round(t * self.rate_hz))
             rate_sp = rate_sp if k % self.divider == 0 else z[nf:]
-        v = np.r_[rate_sp, rates]
+        v = np.concatenate((rate_sp, rates))  # not np.r_, five times slower per sample
         torque = self._d["H"] @ zf + self._d["J"] @ v
         z_next = self._d["Phi"] @ zf + self._d["Gamma"] @ v
         for i, lim in self._clamp:
             z_next[i] = min(max(z_next[i], -lim), lim)
-        n = np.r_[thrust[0] / self.wrench_matrix[0, 0], torque]
+        n = np.concatenate(([thrust[0] / self.wrench_matrix[0, 0]], torque))
         if self.feedforward is not None:
             n = n + self.feedforward.at(t)
-        z_out = np.r_[z_next, rate_sp] if self.divider > 1 else z_next
+        z_out = np.concatenate((z_next, rate_sp)) if self.divider > 1 else z_next
         return n, z_out
 
     def command(self, n: np.ndarray) -> np.ndarray:

@@ -28,6 +28,7 @@ import control
 import numpy as np
 
 from recoilctl.design.controller import Controller, ControllerError, sampled_law
+from recoilctl.design.evaluator import Evaluator
 from recoilctl.design.gains import Gain, GainTable
 from recoilctl.linearize.discretize import discretize
 from recoilctl.linearize.linear_model import LinearModel, linearize
@@ -94,6 +95,7 @@ class StateFeedback(Controller):
                                [ca.DM(self.attitude_command(np.zeros(len(states)), np.zeros(0)))])
         self._sampled = sampled_law(law, attitude, rate_hz=rate_hz, u_min=u_min, u_max=u_max,
                                     saturate=saturate)
+        self._step = Evaluator(self._sampled)
 
     @property
     def K(self) -> np.ndarray:
@@ -107,8 +109,8 @@ class StateFeedback(Controller):
 
     def step(self, t: float, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Command and next integrator state for the sample at ``t`` [s] (:meth:`sampled`)."""
-        u, z_next, _ = self._sampled(x, z)
-        return np.asarray(u, dtype=float).ravel(), np.asarray(z_next, dtype=float).ravel()
+        u, z_next, _ = self._step(x, z)
+        return u, z_next
 
     def sampled(self) -> ca.Function:
         """One sample: the law, saturation and the trim attitude

@@ -47,8 +47,8 @@ def linear_terms(form: QPForm, w: np.ndarray, f: np.ndarray, scale: float
 
 
 class PhaseSolver:
-    """One phase's QP, set up once: affine vector maps, OSQP instance and, condensed, the
-    dense Hessian, its inverse and the unconstrained law :math:`U = M s + m`.
+    """One phase's QP, set up once: affine vector maps, OSQP instance (on first use) and,
+    condensed, the dense Hessian, its inverse and the unconstrained law :math:`U = M s + m`.
 
     ``inverse`` is ``(H^-1, M, m)`` of a condensed phase, from the rank updates of
     :mod:`recoilctl.design.mpc_rank`.
@@ -63,9 +63,9 @@ class PhaseSolver:
         self.u_x, self.u_c = form.u_x, form.u0 + form.u_w @ wv
         self.fixed_bounds = not (np.any(form.l_x) or np.any(form.u_x))
         self.first, self.n_inputs = form.first_input, form.inputs.stop - form.inputs.start
-        self.solver = osqp.OSQP()
-        self.solver.setup(P=scale * form.P, q=self.q_c, A=form.A, l=self.l_c, u=self.u_c,
-                          **settings)
+        self._osqp_setup = dict(P=scale * form.P, q=self.q_c, A=form.A, l=self.l_c, u=self.u_c,
+                                **settings)
+        self._osqp: osqp.OSQP | None = None
         self.dense = inverse is not None
         if inverse is not None:
             upper = (scale * form.P).toarray()
@@ -75,6 +75,15 @@ class PhaseSolver:
             # Condensed rows are the box on U, then the state constraints.
             self.rows = form.A[self.n_inputs:].toarray()
         self._daqp: Any = None
+
+    @property
+    def solver(self) -> osqp.OSQP:
+        """The phase's OSQP instance, set up on first use (most phases of a condensed MPC
+        never need it)."""
+        if self._osqp is None:
+            self._osqp = osqp.OSQP()
+            self._osqp.setup(**self._osqp_setup)
+        return self._osqp
 
     def solve_box(self, q: np.ndarray, upper: np.ndarray, lower: np.ndarray, *,
                   max_iter: int) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:

@@ -35,6 +35,7 @@ import casadi as ca
 import numpy as np
 
 from recoilctl.design.controller import Controller, ControllerError, sampled_law
+from recoilctl.design.evaluator import Evaluator
 from recoilctl.design.gains import Gain, GainTable
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.quad3d import Quad3dParams, euler_rate_matrix
@@ -75,10 +76,11 @@ class QuadPD(Controller):
                                [ca.DM([self.setpoint[a] for a in ATTITUDE])])
         self._sampled = sampled_law(law, attitude, rate_hz=rate_hz, u_min=u_min, u_max=u_max,
                                     saturate=saturate)
+        self._step = Evaluator(self._sampled)
 
     def step(self, t: float, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Squared rotor speeds [rad^2/s^2] for the sample at ``t`` [s]; ``z`` is empty."""
-        return np.asarray(self._sampled(x, z)[0], dtype=float).ravel(), z
+        return self._step(x, z)[0], z
 
     def sampled(self) -> ca.Function:
         """One sample: the law, saturation, and the attitude setpoint

@@ -23,6 +23,7 @@ import casadi as ca
 import numpy as np
 
 from recoilctl.design.controller import Controller, ControllerError, sampled_law
+from recoilctl.design.evaluator import Evaluator
 from recoilctl.design.gains import Gain, GainTable
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.signals import Signal
@@ -75,15 +76,16 @@ class PlanarPID(Controller):
         self.setpoint = MappingProxyType(dict(setpoint))
         self.operating_point = operating_point
         self.settings = settings
-        self._attitude = attitude
+        self._attitude = Evaluator(attitude)
         self._sampled = sampled_law(law, attitude, rate_hz=rate_hz, u_min=u_min, u_max=u_max,
                                     saturate=settings.saturate,
                                     anti_windup=settings.anti_windup)
+        self._step = Evaluator(self._sampled)
 
     def step(self, t: float, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Command and next integrator state for the sample at ``t`` [s] (:meth:`sampled`)."""
-        u, z_next, _ = self._sampled(x, z)
-        return np.asarray(u, dtype=float).ravel(), np.asarray(z_next, dtype=float).ravel()
+        u, z_next, _ = self._step(x, z)
+        return u, z_next
 
     def sampled(self) -> ca.Function:
         """One sample: the law, saturation, anti-windup and the pitch command
@@ -103,7 +105,7 @@ class PlanarPID(Controller):
 
         (the aim ``theta_ref`` when there is no x loop or no proportional theta gain).
         """
-        return np.asarray(self._attitude(x, z), dtype=float).ravel()
+        return self._attitude(x, z)[0]
 
     def gain_table(self) -> GainTable:
         """The nine gains with their units and what each multiplies."""

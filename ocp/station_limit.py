@@ -43,6 +43,12 @@ from recoilctl.ocp.recoil import Pulse
 from recoilctl.ocp.transcription import TranscriptionSettings, multiple_shooting, shooting_grid
 from recoilctl.ocp.trim import OperatingPoint
 
+BURST_SETTINGS = TranscriptionSettings(mu_strategy="monotone", mu_init=1e-3)
+"""IPOPT's settings for this problem: the monotone barrier from 1e-3. With the adaptive update
+IPOPT holds the barrier near 1 for tens of iterations, where the station bound's barrier
+pushes :math:`r` and the effort far up (the default study's 0.296 s burst: 332 iterations,
+against 66 monotone, to the same optimum within 3e-6 relative)."""
+
 INSIDE = 1.0 - 1e-4
 """Each bound is imposed this fraction of its value, so that an optimum converged to IPOPT's
 tolerance meets the bound itself when the figures are measured."""
@@ -90,7 +96,7 @@ def station_burst(model: PlantModel, op: OperatingPoint, *, pulse: Pulse,
                   rate_hz: float, exit_tol_deg: float, max_tilt_deg: float,
                   recovery_tol_deg: float, recovery_tol_rate_deg_s: float,
                   output_dt: float = 1e-3, effort_weight: float = 0.01,
-                  settings: TranscriptionSettings = TranscriptionSettings()) -> StationBurst:
+                  settings: TranscriptionSettings = BURST_SETTINGS) -> StationBurst:
     """Solve the station-keeping burst (module docstring) from trim at ``0.25 s`` before the
     first shot (a controller sample) to ``settle`` after the last.
 
@@ -115,7 +121,7 @@ def station_burst(model: PlantModel, op: OperatingPoint, *, pulse: Pulse,
     effort_weight : float
         :math:`w_u` [m].
     settings : TranscriptionSettings
-        Discretisation and solver options.
+        Discretisation and solver options (default :data:`BURST_SETTINGS`).
 
     Raises
     ------

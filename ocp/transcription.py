@@ -42,7 +42,11 @@ class TranscriptionSettings:
         IPOPT verbosity (0 silent, 5 full).
     mu_strategy : str
         IPOPT's barrier update: ``"adaptive"`` converges on the three-axis pointing OCPs
-        where ``"monotone"`` stalls in tiny steps, and costs the planar ones nothing.
+        where ``"monotone"`` stalls in tiny steps, and costs the planar ones nothing (the
+        station-keeping burst takes the monotone one,
+        :data:`~recoilctl.ocp.station_limit.BURST_SETTINGS`).
+    mu_init : float, optional
+        IPOPT's first barrier parameter (its default, 0.1, when None).
     """
 
     pulse_steps: int = 16
@@ -51,13 +55,15 @@ class TranscriptionSettings:
     tol: float = 1e-8
     print_level: int = 0
     mu_strategy: str = "adaptive"
+    mu_init: float | None = None
 
     def ipopt_options(self) -> dict[str, object]:
         """Options for ``Opti.solver("ipopt", ...)`` (expanded to SX: faster derivatives)."""
-        return {"print_time": False, "expand": True,
-                "ipopt": {"max_iter": self.max_iter, "tol": self.tol,
-                          "print_level": self.print_level,
-                          "mu_strategy": self.mu_strategy, "sb": "yes"}}
+        ipopt = {"max_iter": self.max_iter, "tol": self.tol, "print_level": self.print_level,
+                 "mu_strategy": self.mu_strategy, "sb": "yes"}
+        if self.mu_init is not None:
+            ipopt["mu_init"] = self.mu_init
+        return {"print_time": False, "expand": True, "ipopt": ipopt}
 
 
 @dataclass(frozen=True)

@@ -1,17 +1,17 @@
-"""CasADi functions compiled to C by the system compiler and called on numpy arrays in place.
+"""CasADi functions compiled to C by the system compiler and called on numpy arrays.
 
 The batch simulator evaluates the same few functions thousands of times on large arrays;
 through CasADi's Python interface every call would copy its inputs and outputs element by
 element. Here a function is generated to C (``casadi.CodeGenerator``), compiled once with gcc
-into a shared library cached by the hash of its source, and called through ``ctypes`` with
-pointers into numpy arrays: no copy, a few microseconds per call. CasADi stores matrices
+into a shared library cached by the hash of its source, loaded with ``casadi.external`` and
+called through its buffer (:class:`recoilctl.design.evaluator.Evaluator`): a few microseconds
+per call, the arguments copied in and the results out. CasADi stores matrices
 column-major, so an ``(rows, cols)`` CasADi argument is a C-ordered numpy array of shape
 ``(cols, rows)``. Without a compiler the function is evaluated by CasADi itself (slower).
 """
 
 from __future__ import annotations
 
-import ctypes
 import hashlib
 import os
 import shutil
@@ -21,6 +21,8 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
+
+from recoilctl.design.evaluator import Evaluator
 
 CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c99")
 """gcc flags of the compiled functions."""
@@ -62,7 +64,7 @@ def _library(fn: ca.Function) -> Path:
 
 
 class CompiledFunction:
-    """``fn`` callable as ``compiled(out, *args)`` on float64 numpy arrays (module docstring).
+    """``fn`` callable as ``compiled(*args)`` on float64 numpy arrays (module docstring).
 
     Parameters
     ----------
@@ -70,56 +72,30 @@ class CompiledFunction:
         Dense inputs and outputs.
     use_compiler : bool
         Compile with the system compiler (default when there is one); else evaluate through
-        CasADi.
+        CasADi's virtual machine.
     """
 
     def __init__(self, fn: ca.Function, *, use_compiler: bool | None = None):
         self.function = fn
         self.compiled = compiler() is not None if use_compiler is None else use_compiler
-        self._in = [fn.sparsity_in(i) for i in range(fn.n_in())]
-        self._out = [fn.sparsity_out(i) for i in range(fn.n_out())]
-        for sp in self._in + self._out:
-            if not sp.is_dense():
-                raise ValueError(f"{fn.name()}: compiled functions take dense arguments")
-        self._sizes_in = [sp.nnz() for sp in self._in]
-        self._shapes_out = [(sp.size2(), sp.size1()) for sp in self._out]
-        if not self.compiled:
-            return
-        lib = ctypes.CDLL(str(_library(fn)))
-        self._call = getattr(lib, fn.name())
-        self._call.restype = ctypes.c_int
-        self._arg = (ctypes.c_void_p * max(1, fn.sz_arg()))()
-        self._res = (ctypes.c_void_p * max(1, fn.sz_res()))()
-        self._iw = np.zeros(max(1, fn.sz_iw()), dtype=np.int64)
-        self._w = np.zeros(max(1, fn.sz_w()), dtype=np.float64)
-        self._work = (ctypes.c_void_p(self._iw.ctypes.data), ctypes.c_void_p(self._w.ctypes.data))
+        sparsities = [fn.sparsity_in(i) for i in range(fn.n_in())] + [
+            fn.sparsity_out(i) for i in range(fn.n_out())]
+        if not all(sp.is_dense() for sp in sparsities):
+            raise ValueError(f"{fn.name()}: compiled functions take dense arguments")
+        self._sizes_in = [fn.nnz_in(i) for i in range(fn.n_in())]
+        self._shapes_out = [(fn.size2_out(i), fn.size1_out(i)) for i in range(fn.n_out())]
+        self._evaluator = Evaluator(ca.external(fn.name(), str(_library(fn)))
+                                    if self.compiled else fn)
 
     def shape_out(self, i: int) -> tuple[int, int]:
         """Numpy shape of output ``i`` (``(cols, rows)`` of the CasADi matrix)."""
         return self._shapes_out[i]
 
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
-        """The outputs for ``args`` (each C-contiguous float64 of its input's size)."""
-        outs = [np.empty(shape) for shape in self._shapes_out]
-        if not self.compiled:
-            values = self.function(*(np.asarray(a, dtype=float).reshape(sp.size2(),
-                                                                        sp.size1()).T
-                                     for a, sp in zip(args, self._in)))
-            values = values if isinstance(values, (list, tuple)) else [values]
-            for o, v in zip(outs, values):
-                o[...] = np.asarray(v).T
-            return outs
-        keep = []
+        """The outputs for ``args`` (each float64 of its input's size), new arrays."""
         for i, (a, size) in enumerate(zip(args, self._sizes_in)):
-            a = np.ascontiguousarray(a, dtype=np.float64)
-            if a.size != size:
-                raise ValueError(f"{self.function.name()}: input {i} has {a.size} values, "
+            if np.size(a) != size:
+                raise ValueError(f"{self.function.name()}: input {i} has {np.size(a)} values, "
                                  f"expected {size}")
-            keep.append(a)
-            self._arg[i] = a.ctypes.data
-        for i, o in enumerate(outs):
-            self._res[i] = o.ctypes.data
-        status = self._call(self._arg, self._res, *self._work, 0)
-        if status != 0:
-            raise RuntimeError(f"{self.function.name()} returned {status}")
-        return outs
+        return [out.reshape(shape) for out, shape in
+                zip(self._evaluator(*args), self._shapes_out)]

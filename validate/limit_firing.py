@@ -14,7 +14,7 @@ import numpy as np
 
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.recoil import Pulse
-from recoilctl.ocp.station_limit import station_burst
+from recoilctl.ocp.station_limit import BURST_SETTINGS, station_burst
 from recoilctl.ocp.transcription import TranscriptionSettings
 from recoilctl.ocp.trim import OperatingPoint
 from recoilctl.validate.firing import FiringInterval, FiringSearch, firing_interval
@@ -28,7 +28,7 @@ def limit_firing_interval(model: PlantModel, op: OperatingPoint, *, pulse: Pulse
                           recoil_input: np.ndarray, first_shot: float, rate_hz: float,
                           requirements: Requirements, search: FiringSearch,
                           tol_rate_deg_s: float = 5.0, output_dt: float = 1e-3,
-                          settings: TranscriptionSettings = TranscriptionSettings()
+                          settings: TranscriptionSettings = BURST_SETTINGS
                           ) -> FiringInterval:
     """Bisect the station-keeping burst OCP for its shortest feasible interval.
 
@@ -51,7 +51,8 @@ def limit_firing_interval(model: PlantModel, op: OperatingPoint, *, pulse: Pulse
     output_dt : float
         Node spacing of the OCP [s].
     settings : TranscriptionSettings
-        Discretisation and solver options.
+        Discretisation and solver options (default
+        :data:`~recoilctl.ocp.station_limit.BURST_SETTINGS`).
     """
     r = requirements
 

@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 
 from recoilctl.design.controller import Controller
+from recoilctl.design.evaluator import Evaluator
 from recoilctl.interrupts import stop_if, watching
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.recoil import Pulse
@@ -59,17 +60,21 @@ class _Segments:
         # SUNDIALS would print its own failure lines; a failure is reported as SimulationError.
         self._opts = {"reltol": rtol, "abstol": atol, "max_num_steps": 100000,
                       "disable_internal_warnings": True, "expand": True}
-        self._made: dict[tuple[tuple[float, ...], bool], ca.Function] = {}
+        self._made: dict[tuple[tuple[float, ...], bool], Evaluator] = {}
 
-    def __call__(self, grid: tuple[float, ...], in_pulse: bool) -> ca.Function:
-        """The integrator with outputs at ``grid`` (fractions ending in 1)."""
+    def __call__(self, grid: tuple[float, ...], in_pulse: bool, x0: np.ndarray,
+                 u: np.ndarray) -> np.ndarray:
+        """The states at ``grid`` (fractions ending in 1) from ``x0`` holding ``u``,
+        ``(len(grid), nx)``; the integrator is made on the first call with this grid."""
         key = (grid, in_pulse)
         if key not in self._made:
             opts = dict(self._opts, max_step_size=1.0 / _STEPS_PER_PULSE) if in_pulse \
                 else self._opts
-            self._made[key] = ca.integrator("segment", "cvodes", self._dae, 0.0, list(grid),
-                                            opts)
-        return self._made[key]
+            self._made[key] = Evaluator(ca.integrator("segment", "cvodes", self._dae, 0.0,
+                                                      list(grid), opts))
+        empty = np.zeros(0)
+        xf = self._made[key](x0, empty, empty, np.tile(u, len(grid)), empty, empty, empty)[0]
+        return xf.reshape(len(grid), -1)
 
 
 def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
@@ -155,8 +160,8 @@ def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
         grid = tuple(np.round((line[i + 1:j + 1] - a) / (c - a), _RESOLUTION))
         seg = [a, c - a, ev.fired if ev is not None else 0.0, 1.0 if ev is not None else 0.0]
         try:
-            xf = segments(grid, ev is not None)(x0=states[i], u=np.concatenate([u, seg]))["xf"]
-            states[i + 1:j + 1] = np.asarray(xf).reshape(model.nx, -1).T
+            states[i + 1:j + 1] = segments(grid, ev is not None, states[i],
+                                           np.concatenate([u, seg]))
         except (RuntimeError, SystemError) as err:
             if interrupted():  # CasADi reports the user's Ctrl-C as a failed step
                 raise KeyboardInterrupt from None

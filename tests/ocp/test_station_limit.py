@@ -8,7 +8,8 @@ import pytest
 from recoilctl.ocp import planar3dof
 from recoilctl.ocp.launcher import preset
 from recoilctl.ocp.mount import recoil_input
-from recoilctl.ocp.station_limit import station_burst
+from recoilctl.ocp.station_limit import BURST_SETTINGS, station_burst
+from recoilctl.ocp.transcription import TranscriptionSettings
 from recoilctl.ocp.trim import operating_point
 from recoilctl.validate.firing import FiringSearch
 from recoilctl.validate.limit_firing import limit_firing_interval
@@ -45,6 +46,17 @@ def test_burst_far_apart_is_the_single_shot_twice(single):
         assert sol.max_tilt_deg <= BOUNDS["max_tilt_deg"]
     # the recoil's momentum, 1.3 N s on 2.18 kg, has to be braked: it costs some station
     assert single.station_excursion_m > 0.005
+
+
+def test_the_monotone_barrier_reaches_the_adaptive_ones_optimum(single):
+    """The burst's barrier settings change IPOPT's path, not where it ends: IPOPT's adaptive
+    update reaches the same optimum of the single shot (to 1e-4: the optimum's r moves by
+    1e-5 relative within IPOPT's tolerance, 2e-6 on the default study's bursts)."""
+    assert BURST_SETTINGS.mu_strategy == "monotone"
+    adaptive = solve((0.5,), settings=TranscriptionSettings())
+    assert single.success and adaptive.success
+    assert single.station_excursion_m == pytest.approx(adaptive.station_excursion_m, rel=1e-4)
+    assert single.max_tilt_deg == pytest.approx(adaptive.max_tilt_deg, rel=1e-4)
 
 
 def test_a_tighter_tilt_bound_costs_station(single):
