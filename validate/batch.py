@@ -40,6 +40,7 @@ from recoilctl.design.controller import Controller
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.recoil import Pulse
 from recoilctl.validate.compiled import CompiledFunction
+from recoilctl.validate.rollout import CHUNK, chunk_of, rollout
 from recoilctl.validate.scenario import Scenario, ShotEvent
 from recoilctl.validate.sensing import Draws, Sensing, draws, measure, noisy_angles, sensing
 from recoilctl.validate.simulate import ATTITUDE_LIMIT
@@ -74,6 +75,15 @@ class World:
     scenario: Scenario
 
 
+def _unit_pulse(pulse: Pulse) -> Pulse:
+    """The pulse's shape with unit impulse on a unit duration (:meth:`Pulse.unit
+    <recoilctl.ocp.recoil.Pulse.unit>`): each world's pulse is it scaled by its own impulse and
+    duration. The compiled steps are built on it, not on the first world's pulse, so that a
+    world's trajectory does not depend on which world comes first in its batch."""
+    shape, times, forces = pulse.unit()
+    return Pulse(shape, 1.0, 1.0, times, forces)
+
+
 def _steps(model: PlantModel, pulse: Pulse | None, m: int, h: float, *, pulse_steps: int
            ) -> tuple[ca.Function, ca.Function]:
     """One sample's plant integration ``(x, u, t0, p, b, shot) -> x at its m substeps``,
@@ -88,13 +98,13 @@ def _steps(model: PlantModel, pulse: Pulse | None, m: int, h: float, *, pulse_st
     p, b = ca.SX.sym("p", len(model.p)), ca.SX.sym("b", nd)
     t, step, shot = ca.SX.sym("t"), ca.SX.sym("step"), ca.SX.sym("shot", 3)
 
+    unit = _unit_pulse(pulse) if pulse is not None else None
+
     def rhs(xv: ca.SX, tv: ca.SX) -> ca.SX:
-        if pulse is None:
+        if unit is None:
             return model.f(xv, u, ca.SX.zeros(nd), p)
         tau = ca.fmin(ca.fmax((tv - shot[0]) / shot[1], 0), 1)
-        force = shot[2] / shot[1] * pulse.casadi_force(tau * pulse.duration) \
-            * pulse.duration / pulse.impulse
-        return model.f(xv, u, b * force, p)
+        return model.f(xv, u, b * (shot[2] / shot[1] * unit.casadi_force(tau)), p)
 
     k1 = rhs(x, t)
     k2 = rhs(x + step / 2 * k1, t + step / 2)
@@ -134,6 +144,7 @@ class _Batch:
     def __init__(self, model: PlantModel, controller: Controller, pulse: Pulse | None, m: int,
                  h: float, n: int, pulse_steps: int):
         free, split = _steps(model, pulse, m, h, pulse_steps=pulse_steps)
+        self.free = free
         law = controller.sampled()
         self.law = self.steps = None
         if law is None:
@@ -227,7 +238,23 @@ def simulate_batch(model: PlantModel, controller: Controller, worlds: Sequence[W
                               for f in ("reading", "delta"))
             initial = np.stack([d.initial for d in noise])
             estimate = None
-            for k in range(k_end + 1):
+            chain = (rollout(model, controller.sampled(), batch.free, angles=angles,
+                             quiet=ca.DM([_FAR, 1.0, 0.0]), worlds=n)
+                     if lag == 0 and k_end > CHUNK else None)
+            k = 0
+            while k <= k_end:
+                if chain is not None and 0 < k <= k_end - CHUNK and not split[k:k + CHUNK].any():
+                    span = slice(k * m, (k + CHUNK) * m)
+                    _, z, estimate, _, steps, applied, a, off = chain(
+                        x[:, k * m], z, estimate, x[:, (k - 1) * m], np.tile(t[span][::m], n),
+                        p, b, every.gain, chunk_of(reading, k), chunk_of(delta, k))
+                    x[:, k * m + 1:(k + CHUNK) * m + 1] = steps.reshape(n, CHUNK * m, model.nx)
+                    u[:, span] = np.repeat(applied.reshape(n, CHUNK, model.nu), m, axis=1)
+                    att[:, span] = np.repeat(a.reshape(n, CHUNK, att.shape[2]), m, axis=1)
+                    clipped[:, span] = np.repeat(off.reshape(n, CHUNK) > 0, m, axis=1)
+                    z, estimate = z.reshape(n, -1), estimate.reshape(n, -1)
+                    k += CHUNK
+                    continue
                 j = max(k * m - lag, 0)
                 previous = x[:, max((k - 1) * m - lag, 0)] if k else None
                 measured, estimate = measure(every, x[:, j], previous, estimate, reading[k],
@@ -242,6 +269,7 @@ def simulate_batch(model: PlantModel, controller: Controller, worlds: Sequence[W
                     x[:, k * m + 1:(k + 1) * m + 1] = batch.steps[int(split[k])](
                         x[:, k * m], applied, np.full(n, t[k * m]), p, b,
                         shots[k])[0].reshape(n, m, model.nx)
+                k += 1
         else:
             for i in range(n):
                 _one(model, controller, batch, x[i], u[i], att[i], clipped[i], sensors[i],

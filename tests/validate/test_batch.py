@@ -82,3 +82,25 @@ def test_worlds_that_cannot_share_a_batch_are_refused():
     with pytest.raises(BatchError, match="multiple of output_dt"):
         simulate_batch(model, ctrl, [dataclasses.replace(
             a, scenario=dataclasses.replace(a.scenario, sensor_delay=0.0015))])
+
+
+def test_a_world_is_the_same_in_compiled_chunks_sample_by_sample_and_beside_others(
+        monkeypatch):
+    """The rollout's chunks do the per-sample loop's arithmetic: a world's trajectory is the
+    same to the last bit flown alone, beside worlds whose pulses (other trigger latencies)
+    cut the chunks elsewhere, and sample by sample; the estimator runs (angle noise)."""
+    from recoilctl.validate import batch
+    study = load_study(None, ("scenario.t_end=2.0", "scenario.shots=[0.5, 1.2]"))
+    model = build_plant(study)
+    op = operating_point(model)
+    ctrl = build_controller(study, model, op)
+    worlds = worlds_of(study, model, op, 3, noise=True)
+    assert len({w.scenario.trigger_latency for w in worlds}) == 3
+    together = simulate_batch(model, ctrl, worlds)
+    alone = [simulate_batch(model, ctrl, [w])[0] for w in worlds]
+    monkeypatch.setattr(batch, "CHUNK", 10**9)
+    stepped = simulate_batch(model, ctrl, worlds)
+    for a, b, c in zip(together, alone, stepped):
+        for name in ("x", "u", "attitude_command", "saturated"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+            np.testing.assert_array_equal(getattr(a, name), getattr(c, name), err_msg=name)
