@@ -44,6 +44,15 @@ def _c_comment(text: str) -> str:
     return text.replace("/*", "/ *").replace("*/", "* /")
 
 
+def _plain(values: list[Any], ctype: str) -> bool:
+    """Whether :meth:`_CWriter.number` writes every one of ``values`` as its ``repr``: finite,
+    within the type's range, and (single precision) none that rounds to zero."""
+    a = np.abs(np.asarray(values, dtype=float))
+    limit = _FLT_MAX if ctype == "float" else math.inf
+    return bool(np.all(a <= limit) and not (ctype == "float"
+                                             and np.any((a > 0) & (a < _FLT_TRUE_MIN / 2))))
+
+
 class _CWriter:
     """Accumulates header lines; every emitted name is checked to be unique."""
 
@@ -84,6 +93,9 @@ class _CWriter:
             pad = "    " * depth
             inner = ",\n".join(pad + self.array(v, ctype, depth + 1) for v in values)
             return "{\n" + inner + "\n" + "    " * (depth - 1) + "}"
+        if ctype != "int" and _plain(values, ctype):  # every literal its repr: join at once
+            suffix = "f" if ctype == "float" else ""
+            return "{" + ", ".join([repr(float(v)) + suffix for v in values]) + "}"
         return "{" + ", ".join(self.number(v, ctype) for v in values) + "}"
 
     def dims(self, base: str, shape: tuple[int, ...]) -> list[str]:
