@@ -39,6 +39,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from recoilctl.design.condensed import condensed
 from recoilctl.design.controller import ControllerError
 from recoilctl.design.lqr import (BRYSON_THRUST, default_weights, describe_modes, lqr,
                                   uncontrollable_modes, weight_matrix)
@@ -48,7 +49,7 @@ from recoilctl.linearize.discretize import discretize
 from recoilctl.linearize.linear_model import linearize
 from recoilctl.ocp.limit import POSITION_STATES
 from recoilctl.ocp.model import PlantModel
-from recoilctl.ocp.qp import PreviewQP, condense, prediction, stack
+from recoilctl.ocp.qp import PreviewQP, prediction, stack
 from recoilctl.ocp.recoil import Pulse
 from recoilctl.ocp.schedule import ShotProfile, phase_qp, phases, pointing_rows, shot_profile
 from recoilctl.ocp.trim import OperatingPoint
@@ -344,10 +345,10 @@ def mpc(model: PlantModel, op: OperatingPoint, *, rate_hz: float, horizon: int,
     problems = [phase_qp(base, aim * cp.T @ cp, key, profiles) for key in keys]
     # One cost scale for every phase, so that OSQP's tolerances mean the same in each.
     maps = prediction(base)  # the same A, B and horizon in every phase
-    scale = 1.0 / float(np.max(condense(base, maps).P.diagonal()))
+    scale = 1.0 / float(np.max(condensed(base, maps).P.diagonal()))
 
     dense = formulation == "condensed"
-    forms = [condense(qp, maps) if dense else stack(qp) for qp, _, _ in problems]
+    forms = [condensed(qp, maps) if dense else stack(qp) for qp, _, _ in problems]
     settings = dict(OSQP_SETTINGS, **(solver_settings or {}))
     updates = rank_updates([qp for qp, _, _ in problems], forms,
                            [linear_terms(form, w, f, scale)[1]
