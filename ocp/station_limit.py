@@ -43,11 +43,14 @@ from recoilctl.ocp.recoil import Pulse
 from recoilctl.ocp.transcription import TranscriptionSettings, multiple_shooting, shooting_grid
 from recoilctl.ocp.trim import OperatingPoint
 
-BURST_SETTINGS = TranscriptionSettings(mu_strategy="monotone", mu_init=1e-3)
-"""IPOPT's settings for this problem: the monotone barrier from 1e-3. With the adaptive update
-IPOPT holds the barrier near 1 for tens of iterations, where the station bound's barrier
-pushes :math:`r` and the effort far up (the default study's 0.296 s burst: 332 iterations,
-against 66 monotone, to the same optimum within 3e-6 relative)."""
+BURST_SETTINGS = TranscriptionSettings(mu_strategy="monotone", mu_init=1e-3,
+                                       mumps_pivot_order=0)
+"""IPOPT's settings for this problem: the monotone barrier from 1e-3, and MUMPS on the AMD
+ordering. With the adaptive update IPOPT holds the barrier near 1 for tens of iterations,
+where the station bound's barrier pushes :math:`r` and the effort far up (the default
+study's 0.296 s burst: 332 iterations, against 66 monotone, to the same optimum within 3e-6
+relative). AMD halves MUMPS's time on these banded KKT systems against its automatic choice
+(that burst: 2.3 s against 4.2 s in the linear solves, the same iterates)."""
 
 INSIDE = 1.0 - 1e-4
 """Each bound is imposed this fraction of its value, so that an optimum converged to IPOPT's

@@ -47,6 +47,9 @@ class TranscriptionSettings:
         :data:`~recoilctl.ocp.station_limit.BURST_SETTINGS`).
     mu_init : float, optional
         IPOPT's first barrier parameter (its default, 0.1, when None).
+    mumps_pivot_order : int, optional
+        MUMPS's fill-reducing ordering of the KKT matrix (IPOPT's ``mumps_pivot_order``:
+        0 AMD, 5 METIS, 7 MUMPS's own choice, the default when None).
     """
 
     pulse_steps: int = 16
@@ -56,6 +59,7 @@ class TranscriptionSettings:
     print_level: int = 0
     mu_strategy: str = "adaptive"
     mu_init: float | None = None
+    mumps_pivot_order: int | None = None
 
     def ipopt_options(self) -> dict[str, object]:
         """Options for ``Opti.solver("ipopt", ...)`` (expanded to SX: faster derivatives)."""
@@ -63,6 +67,8 @@ class TranscriptionSettings:
                  "mu_strategy": self.mu_strategy, "sb": "yes"}
         if self.mu_init is not None:
             ipopt["mu_init"] = self.mu_init
+        if self.mumps_pivot_order is not None:
+            ipopt["mumps_pivot_order"] = self.mumps_pivot_order
         return {"print_time": False, "expand": True, "ipopt": ipopt}
 
 
