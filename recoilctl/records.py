@@ -26,6 +26,7 @@ from typing import Any
 from recoilctl.build import build_plant, export_params
 from recoilctl.design.codegen import CodegenError, code_from_table
 from recoilctl.design.export import c_identifier, export_all
+from recoilctl.executors import fork_map
 from recoilctl.autopilot import write_run_autopilot
 from recoilctl.io import write_atomic
 from recoilctl.pipeline import RunResult
@@ -54,8 +55,8 @@ def _dump(data: Any, *, indent: int | None = 1) -> str:
     return json.dumps(data, indent=indent, allow_nan=False)
 
 
-def _write_into(folder: Path, result: RunResult) -> None:
-    results = result.results()
+def _write_designs(folder: Path, result: RunResult) -> None:
+    """Every design's gain table exports, C module, trajectory and autopilot files."""
     params = export_params(result.study)
     for name, design in result.designs.items():
         if design.gain_table is not None:
@@ -72,11 +73,25 @@ def _write_into(folder: Path, result: RunResult) -> None:
             write_atomic(folder / "trajectories" / f"{name}.csv", design.trajectory.to_csv())
     write_run_autopilot(folder, {n: d.gain_table for n, d in result.designs.items()
                                  if d.gain_table is not None}, result.study)
+
+
+def _write_part(job: tuple[Path, RunResult, dict[str, Any]], part: str) -> None:
+    folder, result, results = job
+    if part == "report":
+        write_report(results, folder)
+    else:
+        _write_designs(folder, result)
+
+
+def _write_into(folder: Path, result: RunResult) -> None:
+    results = result.results()
+    # The report's figures and the designs' files are independent: written side by side.
+    for _ in fork_map(_write_part, (folder, result, results), ("report", "designs")):
+        pass
     write_atomic(folder / "study.json", _dump(study_as_dict(result.study)))
     write_atomic(folder / "versions.json", _dump(results["versions"]))
     write_atomic(folder / "metrics.json", _dump(result.metrics()))
     write_atomic(folder / RUN_MARKER, _dump(results, indent=None))
-    write_report(results, folder)
 
 
 def write_run(result: RunResult, out: str | os.PathLike[str]) -> Path:
