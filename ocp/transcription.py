@@ -7,7 +7,8 @@ interior breakpoints, and ``pulse_steps`` equal sub-intervals across each pulse;
 than ``max_step`` are split evenly. Each node interval is one step of CasADi's fixed-step RK4
 integrator (``casadi.integrator(..., "rk")``) on the nonlinear right-hand side, with the recoil
 force :math:`d(t) = b R(t - t_f)` evaluated inside the step, so the integration never straddles
-a pulse edge and the kick is resolved.
+a pulse edge and the kick is resolved; an interval no pulse acts in takes the step without the
+force.
 """
 
 from __future__ import annotations
@@ -246,7 +247,17 @@ def multiple_shooting(opti: ca.Opti, model: PlantModel, grid: ShootingGrid, *,
     on = np.isfinite(grid.fired)
     seg = np.vstack([grid.t[:-1], np.diff(grid.t), np.where(on, grid.fired, 0.0),
                      on.astype(float)])
-    step = step_function(model, pulse=pulse, recoil_input=recoil_input).map(grid.n)
+    # The intervals no pulse acts in take the step without the recoil force: a third fewer
+    # operations, and the same states (the force it leaves out is zero there).
+    steps, ends = [], []
+    for inside, fn in ((~on, step_function(model)),
+                       (on, step_function(model, pulse=pulse, recoil_input=recoil_input))):
+        idx = np.flatnonzero(inside)
+        if len(idx):
+            steps.append(fn.map(len(idx))(X[:, idx.tolist()], U[:, grid.hold[idx].tolist()],
+                                          seg[:, idx]))
+            ends.append(idx)
+    order = np.argsort(np.concatenate(ends), kind="stable")
     span = _command_span(model)
     opti.set_linear_scale(U, ca.repmat(ca.DM(span), 1, U.shape[1]))
     lag = np.ones(model.nx)
@@ -254,7 +265,7 @@ def multiple_shooting(opti: ca.Opti, model: PlantModel, grid: ShootingGrid, *,
         lag[model.state_index(name)] = span[i]
     opti.set_linear_scale(X, ca.repmat(ca.DM(lag), 1, X.shape[1]))
     opti.subject_to(X[:, 0] == np.asarray(x0, dtype=float))
-    opti.subject_to(X[:, 1:] == step(X[:, :-1], U[:, list(grid.hold)], seg))
+    opti.subject_to(X[:, 1:] == ca.horzcat(*steps)[:, order.tolist()])
     for i in range(model.nu):
         lo, hi = float(model.u_min[i]), float(model.u_max[i])
         if np.isfinite(lo):
