@@ -20,6 +20,8 @@ import multiprocessing
 import os
 import signal
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from multiprocessing.connection import Connection
+from multiprocessing.connection import wait as ready
 from contextlib import contextmanager
 from typing import Any, Callable, Hashable, Iterator, Sequence
 
@@ -161,17 +163,24 @@ def _dask(workers: int | None, scheduler: str | None) -> Iterator[tuple[Any, int
         yield client, count
 
 
-_SHARED: dict[int, Any] = {}
-"""What :func:`fork_map`'s workers inherit, by token (set before the workers fork)."""
-
-
 def _ignore_interrupts() -> None:
-    # Ctrl-C is the parent's to handle: it stops the workers itself (terminate()).
+    # Ctrl-C is the parent's to handle: it stops the workers itself.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _call_shared(fn: Callable[[Any, Any], Any], token: int, item: Any) -> Any:
-    return fn(_SHARED[token], item)
+def _serve(fn: Callable[[Any, Any], Any], shared: Any, items: Sequence[Any],
+           conn: Connection) -> None:
+    """A forked worker: run the item index it is sent, send back ``(index, ok, value)``."""
+    _ignore_interrupts()
+    while (i := conn.recv()) is not None:
+        try:
+            conn.send((i, True, fn(shared, items[i])))
+        except Exception as err:  # noqa: BLE001 -- the parent raises it
+            try:
+                conn.send((i, False, err))
+            except Exception:  # noqa: BLE001 -- an error that does not pickle
+                conn.send((i, False, RuntimeError(f"{type(err).__name__}: {err}")))
+    conn.close()
 
 
 def fork_map(fn: Callable[[Any, Any], Any], shared: Any, items: Sequence[Any], *,
@@ -180,27 +189,55 @@ def fork_map(fn: Callable[[Any, Any], Any], shared: Any, items: Sequence[Any], *
 
     ``shared`` is inherited by the workers when they fork, never pickled, so it may hold what
     cannot cross a process boundary (closures, compiled CasADi functions); ``fn`` must be a
-    top-level function and its results picklable. With one worker (or one item) everything runs
-    in this process, in order. An interrupt or an error stops the workers at once.
+    top-level function and its results picklable. Items go out in order, the next to the first
+    worker free. With one worker (or one item) everything runs in this process, in order. An
+    interrupt, an error or a consumer that stops early stops the workers at once.
+
+    Each worker has a pipe of its own, and nothing else is shared: a worker stopped while it
+    sends holds no lock another process waits on (``multiprocessing.Pool`` can hang in
+    ``terminate()`` on its shared result queue's lock).
     """
     count = min(workers or default_workers(), len(items))
     if count <= 1:
         for item in items:
             yield item, fn(shared, item)
         return
-    token = id(shared)
-    _SHARED[token] = shared
-    pool = multiprocessing.get_context("fork").Pool(count, initializer=_ignore_interrupts)
+    context = multiprocessing.get_context("fork")
+    procs, conns = [], []
     try:
-        pending = {i: pool.apply_async(_call_shared, (fn, token, item))
-                   for i, item in enumerate(items)}
-        while pending:
-            for i in [i for i, r in pending.items() if r.ready()]:
-                yield items[i], pending.pop(i).get()
-            if pending:
-                next(iter(pending.values())).wait(0.05)
-        pool.close()
+        for _ in range(count):
+            here, there = context.Pipe()
+            proc = context.Process(target=_serve, args=(fn, shared, items, there), daemon=True)
+            proc.start()
+            there.close()
+            procs.append(proc)
+            conns.append(here)
+        queue = iter(range(len(items)))
+        busy = 0
+        for conn in conns:
+            conn.send(next(queue))
+            busy += 1
+        while busy:
+            for conn in ready(conns):
+                try:
+                    i, ok, value = conn.recv()
+                except EOFError:
+                    raise RuntimeError("a worker of the forked pool died") from None
+                busy -= 1
+                if not ok:
+                    raise value
+                following = next(queue, None)
+                if following is not None:
+                    conn.send(following)
+                    busy += 1
+                yield items[i], value
+        for conn in conns:
+            conn.send(None)
     finally:
-        pool.terminate()
-        pool.join()
-        _SHARED.pop(token, None)
+        for proc in procs:
+            if proc.is_alive():
+                proc.kill()
+        for proc in procs:
+            proc.join()
+        for conn in conns:
+            conn.close()

@@ -1,10 +1,11 @@
 """The main job's forked pool: the same results as one process, in any finishing order, and
-a failing item stops the workers at once."""
+a failing item stops the workers at once, and a worker that dies is an error, not a hang."""
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import time
 
 import pytest
@@ -49,4 +50,25 @@ def test_a_consumer_that_stops_early_stops_the_workers():
     results = fork_map(_slow_or_fail, 0.0, ["a", "b", "c", "d"], workers=2)
     assert next(results)[0] in "abcd"
     results.close()  # as an interrupt in the consumer's loop would
+    assert not _children()
+
+
+def _die(shared, item):
+    if item == "die":
+        os._exit(3)  # a crash: no exception, no result
+    return item
+
+
+def test_a_worker_that_dies_is_an_error_not_a_hang():
+    """multiprocessing.Pool waits for ever on a task whose worker died; this pool raises."""
+    def hung(*_):
+        raise AssertionError("fork_map hung on a dead worker")
+    previous = signal.signal(signal.SIGALRM, hung)
+    signal.alarm(30)
+    try:
+        with pytest.raises(RuntimeError, match="died"):
+            list(fork_map(_die, None, ["a", "die", "b"], workers=2))
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
     assert not _children()
