@@ -43,6 +43,7 @@ import casadi as ca
 import numpy as np
 
 from recoilctl.ocp.aim_error import bound_error, error_expression, error_of
+from recoilctl.ocp.derivatives import nlp_derivatives
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.recoil import Pulse
 from recoilctl.ocp.signals import Signal, index_of
@@ -327,12 +328,15 @@ def initial_guess(opti: ca.Opti, sh: Shooting, op: OperatingPoint,
     opti.set_initial(sh.U, initial.u[k].T)
 
 
-def solve_ipopt(opti: ca.Opti, settings: TranscriptionSettings
+def solve_ipopt(opti: ca.Opti, sh: Shooting, settings: TranscriptionSettings
                 ) -> tuple[Callable[[Any], Any], float, dict[str, Any]]:
-    """Solve ``opti`` with IPOPT: ``(value, wall time [s], IPOPT's statistics)``, where
-    ``value`` reads the optimum, or the last iterate when IPOPT did not converge."""
-    opti.solver("ipopt", settings.ipopt_options())
+    """Solve ``opti``, ``sh`` transcribed into it, with IPOPT: ``(value, wall time [s],
+    IPOPT's statistics)``, where ``value`` reads the optimum, or the last iterate when IPOPT
+    did not converge. The derivatives are assembled from the steps'
+    (:mod:`recoilctl.ocp.derivatives`); the wall time counts their building."""
     start = time.perf_counter()
+    opti.solver("ipopt", {**settings.ipopt_options(), "expand": False,
+                          **nlp_derivatives(opti, sh)})
     try:
         value = opti.solve().value
     except RuntimeError:
@@ -367,7 +371,7 @@ def solve_limit(model: PlantModel, op: OperatingPoint, problem: LimitProblem, *,
     opti = ca.Opti()
     sh, parts = _build(opti, model, op, problem, settings)
     initial_guess(opti, sh, op, initial)
-    value, elapsed, stats = solve_ipopt(opti, settings)
+    value, elapsed, stats = solve_ipopt(opti, sh, settings)
     x = np.asarray(value(sh.X)).reshape(model.nx, -1).T
     # IPOPT meets the actuator bounds to its tolerance (~1e-8 of their range, scaled): the
     # commands a replay holds are the bounded ones.

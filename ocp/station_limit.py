@@ -167,7 +167,7 @@ def station_burst(model: PlantModel, op: OperatingPoint, *, pulse: Pulse,
     opti.minimize(r + effort_weight * effort(model, op, sh, t_end))
     initial_guess(opti, sh, op)
     opti.set_initial(r, 0.1)
-    value, elapsed, stats = solve_ipopt(opti, settings)
+    value, elapsed, stats = solve_ipopt(opti, sh, settings)
     x = np.asarray(value(X)).reshape(model.nx, -1).T
     return StationBurst(
         shots=shots,

@@ -63,7 +63,9 @@ class TranscriptionSettings:
     mumps_pivot_order: int | None = None
 
     def ipopt_options(self) -> dict[str, object]:
-        """Options for ``Opti.solver("ipopt", ...)`` (expanded to SX: faster derivatives)."""
+        """Options for ``Opti.solver("ipopt", ...)``, expanded to SX (faster derivatives
+        where CasADi derives the whole problem; :func:`recoilctl.ocp.limit.solve_ipopt`
+        gives its own, :mod:`recoilctl.ocp.derivatives`)."""
         ipopt = {"max_iter": self.max_iter, "tol": self.tol, "print_level": self.print_level,
                  "mu_strategy": self.mu_strategy, "sb": "yes"}
         if self.mu_init is not None:
@@ -193,6 +195,28 @@ def step_function(model: PlantModel, *, pulse: Pulse | None = None,
 
 
 @dataclass(frozen=True)
+class StepCall:
+    """One step function mapped over some node intervals.
+
+    Parameters
+    ----------
+    step : casadi.Function
+        ``F(x, u, seg) -> x_next`` (:func:`step_function`).
+    intervals : numpy.ndarray
+        The node intervals it steps, ``(n,)``.
+    seg : numpy.ndarray
+        Their ``[t0, h, t_f, on]`` columns, ``(4, n)``.
+    x_next : casadi.MX
+        The mapped call's states at the intervals' ends, ``(nx, n)``.
+    """
+
+    step: ca.Function
+    intervals: np.ndarray
+    seg: np.ndarray
+    x_next: ca.MX
+
+
+@dataclass(frozen=True)
 class Shooting:
     """Decision variables of a transcribed plant: node states and held commands.
 
@@ -204,11 +228,18 @@ class Shooting:
         Node states, ``(nx, N + 1)``.
     U : casadi.MX
         Commands, one column per controller sample, ``(nu, K)``.
+    calls : tuple of StepCall
+        The mapped steps the continuity constraint is made of.
+    continuity : casadi.MX
+        The constraint :math:`x_{i+1} = F(x_i, u_{k(i)}, \\text{seg}_i)` as given to the
+        problem (:mod:`recoilctl.ocp.derivatives` takes its derivatives from the steps').
     """
 
     grid: ShootingGrid
     X: ca.MX
     U: ca.MX
+    calls: tuple[StepCall, ...]
+    continuity: ca.MX
 
 
 def _command_span(model: PlantModel) -> np.ndarray:
@@ -249,15 +280,14 @@ def multiple_shooting(opti: ca.Opti, model: PlantModel, grid: ShootingGrid, *,
                      on.astype(float)])
     # The intervals no pulse acts in take the step without the recoil force: a third fewer
     # operations, and the same states (the force it leaves out is zero there).
-    steps, ends = [], []
+    calls = []
     for inside, fn in ((~on, step_function(model)),
                        (on, step_function(model, pulse=pulse, recoil_input=recoil_input))):
         idx = np.flatnonzero(inside)
         if len(idx):
-            steps.append(fn.map(len(idx))(X[:, idx.tolist()], U[:, grid.hold[idx].tolist()],
-                                          seg[:, idx]))
-            ends.append(idx)
-    order = np.argsort(np.concatenate(ends), kind="stable")
+            calls.append(StepCall(step=fn, intervals=idx, seg=seg[:, idx], x_next=fn.map(
+                len(idx))(X[:, idx.tolist()], U[:, grid.hold[idx].tolist()], seg[:, idx])))
+    order = np.argsort(np.concatenate([c.intervals for c in calls]), kind="stable")
     span = _command_span(model)
     opti.set_linear_scale(U, ca.repmat(ca.DM(span), 1, U.shape[1]))
     lag = np.ones(model.nx)
@@ -265,11 +295,12 @@ def multiple_shooting(opti: ca.Opti, model: PlantModel, grid: ShootingGrid, *,
         lag[model.state_index(name)] = span[i]
     opti.set_linear_scale(X, ca.repmat(ca.DM(lag), 1, X.shape[1]))
     opti.subject_to(X[:, 0] == np.asarray(x0, dtype=float))
-    opti.subject_to(X[:, 1:] == ca.horzcat(*steps)[:, order.tolist()])
+    continuity = X[:, 1:] == ca.horzcat(*[c.x_next for c in calls])[:, order.tolist()]
+    opti.subject_to(continuity)
     for i in range(model.nu):
         lo, hi = float(model.u_min[i]), float(model.u_max[i])
         if np.isfinite(lo):
             opti.subject_to(U[i, :] >= lo)
         if np.isfinite(hi):
             opti.subject_to(U[i, :] <= hi)
-    return Shooting(grid=grid, X=X, U=U)
+    return Shooting(grid=grid, X=X, U=U, calls=tuple(calls), continuity=continuity)
