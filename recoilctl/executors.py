@@ -25,6 +25,8 @@ from multiprocessing.connection import wait as ready
 from contextlib import contextmanager
 from typing import Any, Callable, Hashable, Iterator, Sequence
 
+from threadpoolctl import threadpool_limits
+
 from recoilctl.interrupts import stop_if, watching
 
 EXECUTORS = ("serial", "processes", "dask")
@@ -121,7 +123,7 @@ def executor(kind: str = "processes", *, workers: int | None = None,
         count = workers or default_workers()
         # fork: the workers start with this process's modules already imported; they leave
         # Ctrl-C to this process, which cancels what has not started.
-        pool = ProcessPoolExecutor(max_workers=count, initializer=_ignore_interrupts,
+        pool = ProcessPoolExecutor(max_workers=count, initializer=_start_worker,
                                    mp_context=multiprocessing.get_context("fork"))
         try:
             yield pool, count
@@ -163,15 +165,22 @@ def _dask(workers: int | None, scheduler: str | None) -> Iterator[tuple[Any, int
         yield client, count
 
 
-def _ignore_interrupts() -> None:
-    # Ctrl-C is the parent's to handle: it stops the workers itself.
+def _start_worker() -> None:
+    """A local worker's set-up: Ctrl-C is the parent's to handle (it stops the workers
+    itself), and BLAS runs on one thread, as in Dask's workers: the parallel work is one
+    worker per core, and BLAS threads on top of it oversubscribe the cores (the default
+    study's ``recoilctl run`` on two cores: 71 s with NumPy's and CasADi's OpenBLAS on their
+    own thread counts, 47 s on one)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # Libraries loaded from now on (CasADi's own OpenBLAS, with IPOPT), and those loaded.
+    os.environ.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    threadpool_limits(1)
 
 
 def _serve(fn: Callable[[Any, Any], Any], shared: Any, items: Sequence[Any],
            conn: Connection) -> None:
     """A forked worker: run the item index it is sent, send back ``(index, ok, value)``."""
-    _ignore_interrupts()
+    _start_worker()
     while (i := conn.recv()) is not None:
         try:
             conn.send((i, True, fn(shared, items[i])))
