@@ -2,8 +2,7 @@
 
 The batch simulator evaluates the same few functions thousands of times on large arrays;
 through CasADi's Python interface every call would copy its inputs and outputs element by
-element. Here a function is generated to C (``casadi.CodeGenerator``), compiled once with gcc
-into a shared library cached by the hash of its source, loaded with ``casadi.external`` and
+element. Here a function is compiled by the system compiler (:mod:`recoilctl.ocp.native`) and
 called through its buffer (:class:`recoilctl.design.evaluator.Evaluator`): a few microseconds
 per call, the arguments copied in and the results out. CasADi stores matrices
 column-major, so an ``(rows, cols)`` CasADi argument is a C-ordered numpy array of shape
@@ -12,55 +11,11 @@ column-major, so an ``(rows, cols)`` CasADi argument is a C-ordered numpy array 
 
 from __future__ import annotations
 
-import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
-from pathlib import Path
-
 import casadi as ca
 import numpy as np
 
 from recoilctl.design.evaluator import Evaluator
-
-CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c99")
-"""gcc flags of the compiled functions."""
-CACHE = Path(tempfile.gettempdir()) / f"recoilctl-compiled-{os.getuid()}"
-"""Where compiled libraries are kept, one per generated source."""
-
-
-class CompileError(RuntimeError):
-    """The system compiler could not build a generated function."""
-
-
-def compiler() -> str | None:
-    """The C compiler used (``$CC`` or gcc), or None when there is none."""
-    return shutil.which(os.environ.get("CC", "gcc"))
-
-
-def _library(fn: ca.Function) -> Path:
-    """The shared library of ``fn``: compiled unless the cache holds it."""
-    source_dir = Path(tempfile.mkdtemp(prefix="recoilctl-gen-"))
-    try:
-        generator = ca.CodeGenerator(f"{fn.name()}.c")
-        generator.add(fn)
-        generator.generate(str(source_dir) + os.sep)
-        source = source_dir / f"{fn.name()}.c"
-        digest = hashlib.sha256(source.read_bytes() + " ".join(CFLAGS).encode()).hexdigest()
-        target = CACHE / f"{fn.name()}-{digest[:20]}.so"
-        if target.exists():
-            return target
-        CACHE.mkdir(parents=True, exist_ok=True)
-        partial = source_dir / "lib.so"
-        done = subprocess.run([compiler() or "gcc", *CFLAGS, str(source), "-o", str(partial),
-                               "-lm"], capture_output=True, text=True)
-        if done.returncode != 0:
-            raise CompileError(f"compiling {fn.name()} failed: {done.stderr.strip()[:500]}")
-        os.replace(partial, target)  # atomic: another process may be compiling the same
-        return target
-    finally:
-        shutil.rmtree(source_dir, ignore_errors=True)
+from recoilctl.ocp.native import compiler, library
 
 
 class CompiledFunction:
@@ -84,7 +39,7 @@ class CompiledFunction:
             raise ValueError(f"{fn.name()}: compiled functions take dense arguments")
         self._sizes_in = [fn.nnz_in(i) for i in range(fn.n_in())]
         self._shapes_out = [(fn.size2_out(i), fn.size1_out(i)) for i in range(fn.n_out())]
-        self._evaluator = Evaluator(ca.external(fn.name(), str(_library(fn)))
+        self._evaluator = Evaluator(ca.external(fn.name(), str(library(fn)))
                                     if self.compiled else fn)
 
     def shape_out(self, i: int) -> tuple[int, int]:
