@@ -52,9 +52,12 @@ RUN_BURST = {"count": 10, "interval": 1.0}
 """Burst of a study that gives none: ten shots a second apart from its first shot."""
 OCP_AFTER_SHOT_S = 0.35
 """How long after the shot the physical-limit OCP's horizon ends [s]."""
-OCP_FIRING = FiringSearch(shots=3, shortest_s=0.1, longest_s=1.0, resolution_s=0.02)
+OCP_FIRING = FiringSearch(shots=3, shortest_s=0.1, longest_s=1.0, resolution_s=0.02,
+                          longest_first=False)
 """The OCP's firing-rate search: a 3-shot burst (a 10-shot OCP costs about three times as
-much per solve), intervals from 0.1 s to 1 s, to 5 samples."""
+much per solve), intervals from 0.1 s to 1 s, to 5 samples; the 1 s burst, the longest
+horizon and the dearest solve (a third of the search), is flown only if no shorter one
+meets."""
 VERSIONED = ("casadi", "control", "osqp", "cvxpy", "numpy", "scipy")
 """Libraries whose versions a run records."""
 

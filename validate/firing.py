@@ -37,12 +37,18 @@ class FiringSearch:
         The search range [s]; ``shortest_s`` is assumed to miss until it is flown.
     resolution_s : float
         Width of the final bracket [s] (rounded up to whole samples).
+    longest_first : bool
+        Fly ``longest_s`` first, so that a burst which misses it is judged in one flight;
+        else only once no shorter interval has met (which, by the bisection's assumption,
+        says that it meets): for a burst dearest to fly at its longest interval and expected
+        to meet it, such as the physical-limit OCP's. The interval found is the same.
     """
 
     shots: int = 10
     shortest_s: float = 0.05
     longest_s: float = 2.0
     resolution_s: float = 0.01
+    longest_first: bool = True
 
 
 @dataclass(frozen=True)
@@ -121,7 +127,8 @@ def firing_interval(fly: Callable[[float], BurstCheck], *, rate_hz: float,
                        None if meet is None else meet / rate_hz),
             shots=search.shots, evaluations=tuple(flown))
 
-    if not meets(hi):
+    longest = hi
+    if search.longest_first and not meets(hi):
         return result(hi, None)
     miss: int | None = None
     while hi - lo > step:
@@ -130,6 +137,8 @@ def firing_interval(fly: Callable[[float], BurstCheck], *, rate_hz: float,
             hi = mid
         else:
             lo = miss = mid
+    if hi == longest and not search.longest_first and not meets(hi):
+        return result(hi, None)  # nothing shorter met, nor does the longest
     if miss is None:  # the shortest interval itself has not been flown
         if lo == hi or meets(lo):
             return result(None, lo)

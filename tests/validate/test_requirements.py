@@ -136,11 +136,15 @@ class Recovering:
                       station_excursion_m=0.1, max_tilt_deg=5.0, recovered=True)
 
 
-@pytest.mark.parametrize("t_r", [0.2371, 0.05, 1.0, 2.9])
-def test_bisection_finds_the_known_recovery_time_to_its_resolution(t_r):
+@pytest.mark.parametrize("longest_first", [True, False])
+@pytest.mark.parametrize("t_r", [0.2371, 0.05, 1.0, 2.9, 2.999])
+def test_bisection_finds_the_known_recovery_time_to_its_resolution(t_r, longest_first):
     fly = Recovering(t_r)
-    search = FiringSearch(shots=10, shortest_s=0.05, longest_s=3.0, resolution_s=0.01)
+    search = FiringSearch(shots=10, shortest_s=0.05, longest_s=3.0, resolution_s=0.01,
+                          longest_first=longest_first)
     f = firing_interval(fly, rate_hz=250.0, search=search)
+    # Deferred, the longest interval is flown only when no shorter one met.
+    assert (3.0 in fly.flown) == (longest_first or f.interval_s == 3.0)
     expected = math.ceil(t_r * 250 - 1e-9) / 250  # the first whole sample at or after t_r
     low, high = f.bracket_s
     assert high == pytest.approx(f.interval_s)
@@ -151,10 +155,15 @@ def test_bisection_finds_the_known_recovery_time_to_its_resolution(t_r):
     assert all(round(t * 250, 9) == round(t * 250) for t in fly.flown)  # whole samples
 
 
-def test_no_firing_interval_when_even_the_longest_misses():
-    f = firing_interval(Recovering(5.0), rate_hz=250.0, search=FiringSearch(longest_s=3.0))
+@pytest.mark.parametrize("longest_first", [True, False])
+def test_no_firing_interval_when_even_the_longest_misses(longest_first):
+    fly = Recovering(5.0)
+    f = firing_interval(fly, rate_hz=250.0,
+                        search=FiringSearch(longest_s=3.0, longest_first=longest_first))
     assert f.interval_s is None and f.bracket_s == (3.0, None)
     assert f.misses == ("exit error 0.2 deg > 0.05 deg",)
+    assert (len(fly.flown) == 1) == longest_first and fly.flown[-1 if not longest_first
+                                                                 else 0] == 3.0
     assert f.as_dict()["rate_hz"] is None
     with pytest.raises(ValueError, match="at least two shots"):
         firing_interval(Recovering(1.0), rate_hz=250.0, search=FiringSearch(shots=1))
