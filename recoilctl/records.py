@@ -30,7 +30,7 @@ from recoilctl.executors import fork_map
 from recoilctl.autopilot import write_run_autopilot
 from recoilctl.io import write_atomic
 from recoilctl.pipeline import RunResult
-from recoilctl.report import write_report
+from recoilctl.report import figure_names, render_figure, write_report
 from recoilctl.study import StudyError, study_as_dict
 
 RUN_MARKER = "results.json"
@@ -75,19 +75,22 @@ def _write_designs(folder: Path, result: RunResult) -> None:
                                  if d.gain_table is not None}, result.study)
 
 
-def _write_part(job: tuple[Path, RunResult, dict[str, Any]], part: str) -> None:
+def _write_part(job: tuple[Path, RunResult, dict[str, Any]], part: str | None
+                ) -> bytes | None:
+    """The designs' files written (``None``), or the report's figure ``part`` rendered."""
     folder, result, results = job
-    if part == "report":
-        write_report(results, folder)
-    else:
+    if part is None:
         _write_designs(folder, result)
+        return None
+    return render_figure(results, part)
 
 
 def _write_into(folder: Path, result: RunResult) -> None:
     results = result.results()
-    # The report's figures and the designs' files are independent: written side by side.
-    for _ in fork_map(_write_part, (folder, result, results), ("report", "designs")):
-        pass
+    # The designs' files and each of the report's figures are independent: made side by side.
+    names = figure_names(results)
+    done = dict(fork_map(_write_part, (folder, result, results), [None, *names]))
+    write_report(results, folder, figures={name: done[name] for name in names})
     write_atomic(folder / "study.json", _dump(study_as_dict(result.study)))
     write_atomic(folder / "versions.json", _dump(results["versions"]))
     write_atomic(folder / "metrics.json", _dump(result.metrics()))

@@ -4,8 +4,9 @@ its saved ``results.json`` alone; it reads the stages below it and writes throug
 from recoilctl.report.blocks import TABLE_DIR, Block, CsvFile, Figure, Heading, Paragraph, Table
 from recoilctl.report.comparison import (TRADE_OFFS, comparison_columns, comparison_rows,
                                          trade_offs)
-from recoilctl.report.document import (FIGURES, SECTIONS, render_figures, render_tables,
-                                       report_blocks, table_files)
+from recoilctl.report.document import (FIGURES, SECTIONS, figure_names, render_figure,
+                                       render_figures, render_tables, report_blocks,
+                                       table_files)
 from recoilctl.report.format import MISSING, format_value
 from recoilctl.report.html_page import render_html
 from recoilctl.report.jitter_figures import jitter_figure, jitter_series
@@ -20,7 +21,8 @@ from recoilctl.report.write import FIGURE_DIR, write_report
 __all__ = [
     "TABLE_DIR", "Block", "CsvFile", "Figure", "Heading", "Paragraph", "Table",
     "TRADE_OFFS", "comparison_columns", "comparison_rows", "trade_offs",
-    "FIGURES", "SECTIONS", "render_figures", "render_tables", "report_blocks", "table_files",
+    "FIGURES", "SECTIONS", "figure_names", "render_figure", "render_figures", "render_tables",
+    "report_blocks", "table_files",
     "MISSING", "format_value", "render_html", "jitter_figure", "jitter_series", "md_escape",
     "render_markdown", "burst_designs", "burst_figure", "SHOT_GID", "attitude_figure",
     "command_unit", "commands_figure", "position_figure", "trajectories", "DesignStatus",

@@ -54,12 +54,22 @@ def report_blocks(results: Mapping[str, Any]) -> list[Block]:
     return out
 
 
+def figure_names(results: Mapping[str, Any]) -> list[str]:
+    """Every figure the report shows, in reading order (``attitude``, ``position``,
+    ``commands``, ``robustness``, ``jitter``, ``burst``, ``tuning``; only those the results
+    can fill)."""
+    return [b.name for b in report_blocks(results) if isinstance(b, Figure)]
+
+
+def render_figure(results: Mapping[str, Any], name: str) -> bytes:
+    """PNG bytes of the figure ``name`` (one of :func:`figure_names`)."""
+    return png_bytes(FIGURES[name](results))
+
+
 def render_figures(results: Mapping[str, Any]) -> dict[str, bytes]:
-    """PNG bytes of every figure the report shows, by name, in reading order (``attitude``,
-    ``position``, ``commands``, ``robustness``, ``jitter``, ``burst``, ``tuning``; only those
-    the results can fill)."""
-    return {b.name: png_bytes(FIGURES[b.name](results))
-            for b in report_blocks(results) if isinstance(b, Figure)}
+    """PNG bytes of every figure the report shows, by name, in reading order
+    (:func:`figure_names`)."""
+    return {name: render_figure(results, name) for name in figure_names(results)}
 
 
 def table_files(results: Mapping[str, Any]) -> list[CsvFile]:

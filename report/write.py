@@ -16,8 +16,8 @@ FIGURE_DIR = "figures"
 """Folder, next to ``report.md``, of the Markdown report's PNG figures."""
 
 
-def write_report(results: Mapping[str, Any], directory: str | os.PathLike[str]
-                 ) -> dict[str, Path]:
+def write_report(results: Mapping[str, Any], directory: str | os.PathLike[str], *,
+                 figures: Mapping[str, bytes] | None = None) -> dict[str, Path]:
     """Write ``report.html``, ``report.md``, ``figures/<name>.png`` and ``tables/<name>.csv``.
 
     Each file is written atomically (:func:`recoilctl.io.write_atomic`); the figures are
@@ -29,6 +29,8 @@ def write_report(results: Mapping[str, Any], directory: str | os.PathLike[str]
         The ``results.json`` dictionary.
     directory : str or PathLike
         The run folder.
+    figures : Mapping of str to bytes, optional
+        The figures already rendered (:func:`~recoilctl.report.document.render_figures`).
 
     Returns
     -------
@@ -38,7 +40,7 @@ def write_report(results: Mapping[str, Any], directory: str | os.PathLike[str]
         ``"tables/tuning_zeta_exact.csv"``, ...).
     """
     root = Path(directory)
-    pngs = render_figures(results)
+    pngs = render_figures(results) if figures is None else dict(figures)
     files: dict[str, str | bytes] = {f"{FIGURE_DIR}/{name}.png": png for name, png in pngs.items()}
     files.update(render_tables(results))
     files["report.html"] = render_html(results, figures=pngs)
