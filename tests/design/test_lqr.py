@@ -83,8 +83,10 @@ def test_scalar_discrete_lqr_matches_the_closed_form(a, b, q, r):
     ctrl = scalar(a, b, Q={"x": q}, R={"u": r})
     dt = 1.0 / RATE_HZ
     ad = math.exp(a * dt)
-    # the a -> 0 limit wherever a T underflows (a subnormal a gives expm1(0) / a = 0)
-    bd = b * math.expm1(a * dt) / a if a * dt else b * dt
+    # b T (e^x - 1) / x with x = a T, its a -> 0 limit b T where x underflows to 0; divided
+    # by x itself, not by a, so that a subnormal x keeps its ratio (e^x - 1 = x there)
+    x = a * dt
+    bd = b * dt * (math.expm1(x) / x if x else 1.0)
     lin = r * (1 - ad * ad) - q * bd * bd
     s = (-lin + math.sqrt(lin * lin + 4 * bd * bd * q * r)) / (2 * bd * bd)
     np.testing.assert_allclose(ctrl.extra["S"], [[s]], rtol=1e-9)
