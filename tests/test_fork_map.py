@@ -72,3 +72,21 @@ def test_a_worker_that_dies_is_an_error_not_a_hang():
         signal.alarm(0)
         signal.signal(signal.SIGALRM, previous)
     assert not _children()
+
+
+def _blas_threads(shared, item):
+    from threadpoolctl import threadpool_info
+    return ([i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"],
+            os.environ.get("OPENBLAS_NUM_THREADS"))
+
+
+def test_forked_workers_run_blas_on_one_thread_and_leave_the_parent_as_it_was():
+    import numpy  # noqa: F401 -- loads its OpenBLAS, which the workers must hold to one thread
+    from threadpoolctl import threadpool_info, threadpool_limits
+    with threadpool_limits(2):  # a parent on two BLAS threads, whatever its environment
+        before = [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+        seen = dict(fork_map(_blas_threads, None, ["a", "b"], workers=2))
+        assert before and all(n == 2 for n in before)
+        assert [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"] == before
+    for threads, env in seen.values():
+        assert threads and all(n == 1 for n in threads) and env == "1"

@@ -39,9 +39,10 @@ class FiringSearch:
         Width of the final bracket [s] (rounded up to whole samples).
     longest_first : bool
         Fly ``longest_s`` first, so that a burst which misses it is judged in one flight;
-        else only once no shorter interval has met (which, by the bisection's assumption,
-        says that it meets): for a burst dearest to fly at its longest interval and expected
-        to meet it, such as the physical-limit OCP's. The interval found is the same.
+        else fly it only if every shorter interval tried misses (one that meets implies, by
+        the bisection's assumption, that the longest does): for a burst dearest to fly at its
+        longest interval and expected to meet it, such as the physical-limit OCP's. The
+        interval found is the same.
     """
 
     shots: int = 10
