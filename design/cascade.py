@@ -363,6 +363,12 @@ def _height(model: PlantModel) -> tuple[str, str]:
     return ("z", "z_dot") if model.name == "quad3d" else ("y", "y_dot")
 
 
+def _attitude(model: PlantModel) -> tuple[str, ...]:
+    """The vehicle's attitude states the cascade holds: not the aim, which on ``planar6dof``
+    is the sprung launcher's ``phi``."""
+    return ("phi", "theta", "psi") if model.name == "quad3d" else ("theta",)
+
+
 class Cascade(Controller):
     """The cascade of :mod:`recoilctl.design.cascade` (module docstring), sampled at the rate
     loop's ``rate_hz``; with a :class:`FeedForward` it adds the profile to the normalised
@@ -380,7 +386,7 @@ class Cascade(Controller):
                                      "between attitude-loop samples") for a in frame.axes)
         super().__init__(kind=kind, rate_hz=rate_hz, states=model.states,
                          controls=model.controls, internal_states=internal, law=law,
-                         attitude_states=model.aim)
+                         attitude_states=_attitude(model))
         self.model, self.operating_point, self.settings = model, op, settings
         self.values = MappingProxyType(dict(values))
         self.gains = MappingProxyType({**self.values, "kp_z": settings.kp_z,
@@ -527,7 +533,7 @@ def cascade(model: PlantModel, op: OperatingPoint, *, settings: CascadeSettings,
         raise ControllerError("the allocation cannot produce every axis's torque")
 
     index = model.state_index
-    ref = {a: float(op.x[index(a)]) for a in model.aim}
+    ref = {a: float(op.x[index(a)]) for a in _attitude(model)}
     h, h_dot = _height(model)
     ref[h] = float(op.x[index(h)])
     for k, v in (setpoint or {}).items():

@@ -10,13 +10,14 @@ import math
 import numpy as np
 import pytest
 
-from recoilctl.build import build_controller, build_plant, kick
+from recoilctl.build import build_controller, build_plant, design_candidates, kick
 from recoilctl.design.allocation import airframe, px4_normalised_mix, wrench_matrix
 from recoilctl.design.cascade import CascadeSettings, cascade
 from recoilctl.design.cascade_map import AxisLaw, TorqueAttitude, to_cascade, torque_attitude
 from recoilctl.design.kind import CandidateBase
 from recoilctl.design.kinds import cascade_ff
 from recoilctl.design.pid import planar_pid
+from recoilctl.design.stability import require_stable
 from recoilctl.linearize import linearize
 from recoilctl.ocp.trim import operating_point
 from recoilctl.study import load_study
@@ -178,3 +179,20 @@ def test_profile_moves_with_the_trigger(planar):
     u_early = early.step(0.496, x, early.initial_internal())[0]
     u_late = late.step(0.506, x, late.initial_internal())[0]
     np.testing.assert_allclose(u_early, u_late, rtol=1e-12)
+
+
+def test_on_the_sprung_launcher_plant_the_cascade_holds_the_vehicles_pitch(tmp_path):
+    """planar6dof aims its sprung launcher (``phi``); the main job's cascade of Bryson's LQR
+    holds the vehicle's pitch ``theta`` at trim, and its closed loop about hover is stable."""
+    path = tmp_path / "sprung.toml"
+    path.write_text('[plant]\nmodel = "planar6dof"\n\n[launcher]\npreset = "thesis-32acp"\n\n'
+                    '[scenario]\nt_end = 3.0\nshots = [0.5]\n')
+    study = load_study(path)
+    model = build_plant(study)
+    op = operating_point(model)
+    ctrl = design_candidates(study, model, op, tuned=None)["cascade-lqr"]((0.5,), 0.0)
+    assert model.aim == ("phi",) and ctrl.attitude_states == ("theta",)
+    x = np.asarray(op.x, dtype=float)
+    np.testing.assert_array_equal(ctrl.attitude_command(x, ctrl.initial_internal()),
+                                  [x[model.state_index("theta")]])
+    require_stable(linearize(model, op, controller=ctrl))
