@@ -2,9 +2,11 @@
 
 A function evaluated many thousand times (a mapped RK4 step's derivatives inside IPOPT, the
 batch simulator's steps) runs several times faster compiled than in CasADi's virtual machine,
-with the same arithmetic (IEEE double operations, no contraction to fused multiply-adds at
-these flags). The function is generated to C (``casadi.CodeGenerator``), compiled once with gcc
-into a shared library cached by the hash of its source, and loaded with ``casadi.external``.
+with the same arithmetic: IEEE double operations in CasADi's order, which gcc's baseline
+x86-64 target has no fused multiply-add to contract (the OCP's step derivatives agree to the
+last bit, ``tests/ocp/test_derivatives.py``). The function is generated to C
+(``casadi.CodeGenerator``), compiled once with gcc into a shared library cached by the hash of
+its source, and loaded with ``casadi.external``.
 """
 
 from __future__ import annotations

@@ -1,17 +1,21 @@
 """The OCP's derivatives assembled from one step's (``ocp/derivatives.py``) against CasADi's
 own, derived from the whole problem expanded to scalars: the same constraint Jacobian and
-Lagrangian Hessian, pattern and values, in the scaled space IPOPT sees."""
+Lagrangian Hessian, pattern and values, in the scaled space IPOPT sees; and a step's
+derivatives compiled (``ocp/native.py``) equal to the virtual machine's, bit for bit."""
 
 from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+import pytest
 
 from recoilctl.ocp import planar3dof
 from recoilctl.ocp.derivatives import nlp_derivatives
 from recoilctl.ocp.launcher import preset
 from recoilctl.ocp.mount import recoil_input
-from recoilctl.ocp.transcription import TranscriptionSettings, multiple_shooting, shooting_grid
+from recoilctl.ocp.native import compiler, native
+from recoilctl.ocp.transcription import (TranscriptionSettings, multiple_shooting,
+                                         shooting_grid, step_function)
 from recoilctl.ocp.trim import operating_point
 
 
@@ -63,3 +67,20 @@ def test_the_assembled_derivatives_are_casadis_own():
                                    np.asarray(ca.densify(hess_ref)), rtol=1e-9,
                                    atol=1e-9 * float(ca.norm_inf(hess_ref)))
         assert float(ca.norm_inf(hess_ref)) > 0
+
+
+@pytest.mark.skipif(compiler() is None, reason="needs a C compiler")
+def test_the_compiled_step_derivatives_are_the_virtual_machines_to_the_last_bit():
+    model = planar3dof.build()
+    step = step_function(model, pulse=preset("thesis-32acp").pulse(),
+                         recoil_input=recoil_input(model, offset=0.05))
+    x, u, seg = (ca.SX.sym(n, step.size1_in(i)) for i, n in enumerate(("x", "u", "seg")))
+    f = step(x, u, seg)
+    jac = ca.Function("step_jac", [x, u, seg], [ca.jacobian(f, ca.vertcat(x, u))])
+    compiled = native(jac)
+    assert compiled.is_a("External")
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        args = (rng.normal(size=model.nx), 300 + 50 * rng.normal(size=model.nu),
+                [0.01, 1e-4 * rng.uniform(0.5, 1.5), 0.0099, 1.0])
+        np.testing.assert_array_equal(np.asarray(compiled(*args)), np.asarray(jac(*args)))
