@@ -23,6 +23,7 @@ import numpy as np
 from recoilctl.design.codegen.cwrite import CodegenError, GeneratedCode
 from recoilctl.design.controller import Controller
 from recoilctl.design.gains import GainTable
+from recoilctl.ocp.native import compiler as system_compiler
 
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2")
 """What every generated module must compile cleanly with."""
@@ -31,17 +32,17 @@ SANITIZE_FLAGS = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all", "
 
 
 def compiler() -> str:
-    """The C compiler: ``$CC`` or ``gcc``.
+    """The C compiler (:func:`recoilctl.ocp.native.compiler`: ``$CC`` or ``gcc``).
 
     Raises
     ------
     CodegenError
         When there is none.
     """
-    cc = os.environ.get("CC", "gcc")
-    if shutil.which(cc) is None:
-        raise CodegenError(f"no C compiler {cc!r} on PATH (set CC)")
-    return cc
+    found = system_compiler()
+    if found is None:
+        raise CodegenError(f"no C compiler {os.environ.get('CC', 'gcc')!r} on PATH (set CC)")
+    return found
 
 
 def _run(cmd: list[str]) -> None:
