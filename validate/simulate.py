@@ -2,7 +2,10 @@
 
 The controller runs at :math:`t_k = k / f_s` and its command is held (zero-order hold) until
 :math:`t_{k+1}`; the plant is the nonlinear CasADi model, integrated by SUNDIALS CVODES
-through ``casadi.integrator``. A recoil pulse lasts well under a millisecond while a sample
+through ``casadi.integrator`` with its Adams–Moulton method and fixed-point (functional)
+iteration: over a sample the plants are not stiff, and at the same tolerances this is both
+closer to a ``rtol = 1e-13`` reference and faster than BDF with Newton iteration (no
+Jacobians). A recoil pulse lasts well under a millisecond while a sample
 lasts milliseconds, so the integration restarts at every sample and at each pulse's start, end
 and interior breakpoints, with the output times and sensor readings between them as points of
 its output grid; inside a pulse every segment between two such points is integrated alone with
@@ -10,6 +13,8 @@ the step bounded by a fiftieth of it: the integrator never steps over the kick.
 """
 
 from __future__ import annotations
+
+import re
 
 import casadi as ca
 import numpy as np
@@ -40,7 +45,7 @@ def _grid(t_end: float, dt: float) -> np.ndarray:
 
 class _Segments:
     """CVODES integrators on normalised time ``s`` in [0, 1]: ``x`` at the grid fractions of one
-    segment from ``x(0)``, for ``u = [command, t0, h, fired, on]``.
+    segment from ``x(0)``, for the parameters ``p = [command, t0, h, fired, on]``.
 
     One integrator per distinct output grid (a sample period's regular outputs share one),
     and the pulse's, whose step is bounded to a fiftieth of its segment; without a pulse
@@ -55,16 +60,20 @@ class _Segments:
         s = ca.MX.sym("s")
         t = seg[0] + s * seg[1]
         force = seg[3] * pulse.casadi_force(t - seg[2]) if pulse is not None else ca.MX(0)
-        self._dae = {"x": x, "u": ca.vertcat(u, seg), "t": s,
+        self._dae = {"x": x, "p": ca.vertcat(u, seg), "t": s,
                      "ode": seg[1] * model.f(x, u, ca.DM(b) * force, model.p)}
-        # SUNDIALS would print its own failure lines; a failure is reported as SimulationError.
+        # SUNDIALS and CasADi would print their own failure lines; a failure is reported as
+        # SimulationError.
         self._opts = {"reltol": rtol, "abstol": atol, "max_num_steps": 100000,
-                      "disable_internal_warnings": True, "expand": True}
+                      "linear_multistep_method": "adams",
+                      "nonlinear_solver_iteration": "functional",
+                      "disable_internal_warnings": True, "show_eval_warnings": False,
+                      "expand": True}
         self._made: dict[tuple[tuple[float, ...], bool], Evaluator] = {}
 
     def __call__(self, grid: tuple[float, ...], in_pulse: bool, x0: np.ndarray,
-                 u: np.ndarray) -> np.ndarray:
-        """The states at ``grid`` (fractions ending in 1) from ``x0`` holding ``u``,
+                 p: np.ndarray) -> np.ndarray:
+        """The states at ``grid`` (fractions ending in 1) from ``x0`` with parameters ``p``,
         ``(len(grid), nx)``; the integrator is made on the first call with this grid."""
         key = (grid, in_pulse)
         if key not in self._made:
@@ -73,8 +82,25 @@ class _Segments:
             self._made[key] = Evaluator(ca.integrator("segment", "cvodes", self._dae, 0.0,
                                                       list(grid), opts))
         empty = np.zeros(0)
-        xf = self._made[key](x0, empty, empty, np.tile(u, len(grid)), empty, empty, empty)[0]
+        xf = self._made[key](x0, empty, p, empty, empty, empty, empty)[0]
         return xf.reshape(len(grid), -1)
+
+
+def _reason(err: BaseException) -> str:
+    """CVODES's return flag in CasADi's error text (``CV_TOO_MUCH_WORK``, ...), else the text."""
+    found = re.search(r'CVode returned "(\w+)"', str(err))
+    return f"CVODES stopped with {found.group(1)}" if found else str(err)
+
+
+def _recoil(pulse: Pulse | None, events: tuple[ShotEvent, ...], b: np.ndarray,
+            t: np.ndarray) -> np.ndarray:
+    """The recoil disturbance inputs :math:`d = b\\,\\sum_i R(t - t_i)` at ``t`` [s],
+    ``(len(t), nd)``."""
+    force = np.zeros(len(t))
+    for ev in events:
+        inside = (ev.fired <= t) & (t <= ev.end)
+        force[inside] += pulse.force(t[inside] - ev.fired)
+    return force[:, None] * b
 
 
 def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
@@ -124,17 +150,17 @@ def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
     # the end; outputs and readings between them are points of its output grid.
     restart = np.flatnonzero(is_sample | np.isin(line, breaks))
     restart = np.union1d(restart, [0, len(line) - 1])
-    where = {t: i for i, t in enumerate(line)}
+    # where each sample's (delayed) reading is on the line: the readings were put on it above
+    read = np.zeros(len(line), dtype=int)
+    late = is_sample & (np.round(line - scenario.sensor_delay, _RESOLUTION) > 0)
+    read[late] = np.searchsorted(line, np.round(line[late] - scenario.sensor_delay,
+                                                _RESOLUTION))
 
     def active(a: float, c: float) -> ShotEvent | None:
         for ev in events:
             if ev.fired - 1e-12 <= a and c <= ev.end + 1e-12:
                 return ev
         return None
-
-    def recoil(t: float) -> np.ndarray:
-        return b * sum(float(pulse.force(t - ev.fired)) for ev in events
-                       if ev.fired <= t <= ev.end)
 
     attitude = [model.state_index(a) for a in dict.fromkeys(
         model.aim + controller.attitude_states)]
@@ -145,8 +171,11 @@ def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
     states[0] = np.asarray(scenario.x0, dtype=float)
     controller.reset()
     u = np.asarray(model.u_nominal, dtype=float)
+    u_min, u_max = np.asarray(model.u_min, dtype=float), np.asarray(model.u_max, dtype=float)
     clipped, attitude_cmd = False, np.zeros(len(controller.attitude_states))
-    rows: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, bool, np.ndarray]] = []
+    # per output row: its point of the line and what the controller held there
+    rows: list[tuple[int, np.ndarray, bool, np.ndarray]] = []
+    output_at = is_output.tolist()
     diverged = None
 
     def advance(i: int, j: int) -> None:
@@ -157,7 +186,7 @@ def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
             for k in range(i, j):
                 advance(k, k + 1)
             return
-        grid = tuple(np.round((line[i + 1:j + 1] - a) / (c - a), _RESOLUTION))
+        grid = tuple(((line[i + 1:j + 1] - a) / (c - a)).round(_RESOLUTION).tolist())
         seg = [a, c - a, ev.fired if ev is not None else 0.0, 1.0 if ev is not None else 0.0]
         try:
             states[i + 1:j + 1] = segments(grid, ev is not None, states[i],
@@ -165,50 +194,61 @@ def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
         except (RuntimeError, SystemError) as err:
             if interrupted():  # CasADi reports the user's Ctrl-C as a failed step
                 raise KeyboardInterrupt from None
-            raise SimulationError(f"integration failed at t = {a:.6g} s: {err}") from None
+            raise SimulationError(f"integration failed at t = {a:.6g} s: {_reason(err)}") from None
         stop_if(interrupted)  # CVODES may recover from the step the interrupt failed
 
     def visit(i: int) -> None:
         """At a restart point: the controller's sample (if it is one), then the output."""
         nonlocal u, clipped, attitude_cmd, sample, previous, estimate
         if is_sample[i]:
-            at = round(line[i] - scenario.sensor_delay, _RESOLUTION)
-            reading = states[where[at]] if at > 0 else states[0]
+            reading = states[read[i]]
             measured, estimate = measure(sensors, reading, previous, estimate,
                                          noise.reading[sample], noise.delta[sample],
                                          noise.initial)
             sample, previous = sample + 1, reading.copy()
             attitude_cmd = controller.attitude_command(measured, controller.internal)
             command = np.asarray(controller(float(line[i]), measured), dtype=float)
-            u = np.clip(command, model.u_min, model.u_max)
-            clipped = bool(np.any(u != command))
+            if not np.isfinite(command).all():
+                raise SimulationError(f"{controller.kind} commanded {command} at "
+                                      f"t = {line[i]:.6g} s")
+            u = np.minimum(np.maximum(command, u_min), u_max)
+            clipped = bool((u != command).any())
         if is_output[i]:
-            rows.append((float(line[i]), states[i], u, recoil(line[i]), clipped, attitude_cmd))
+            rows.append((i, u, clipped, attitude_cmd))
+
+    def first_failed(i: int, j: int) -> int | None:
+        """The first of ``line[i+1..j]`` where the state is not finite or an aim or attitude
+        angle is past the limit."""
+        block = states[i + 1:j + 1]
+        if (np.isfinite(block).all()
+                and np.abs(block[:, attitude]).max(initial=0.0) <= ATTITUDE_LIMIT):
+            return None
+        for k in range(i + 1, j + 1):
+            if (not np.all(np.isfinite(states[k]))
+                    or np.any(np.abs(states[k][attitude]) > ATTITUDE_LIMIT)):
+                return k
+        return None
 
     with watching() as interrupted:
-        for i, j in zip(restart[:-1], restart[1:]):
+        for i, j in zip(restart[:-1].tolist(), restart[1:].tolist()):
             visit(i)
             advance(i, j)
-            for k in range(i + 1, j + 1):
-                if (not np.all(np.isfinite(states[k]))
-                        or np.any(np.abs(states[k][attitude]) > ATTITUDE_LIMIT)):
-                    diverged = float(line[k])
-                    rows.append((diverged, states[k], u, recoil(line[k]), clipped,
-                                 attitude_cmd))
-                    break
-                if is_output[k] and k < j:
-                    rows.append((float(line[k]), states[k], u, recoil(line[k]), clipped,
-                                 attitude_cmd))
-            if diverged is not None:
+            failed = first_failed(i, j)
+            rows.extend((k, u, clipped, attitude_cmd) for k in range(i + 1, j)
+                        if output_at[k] and (failed is None or k < failed))
+            if failed is not None:
+                diverged = float(line[failed])
+                rows.append((failed, u, clipped, attitude_cmd))
                 break
         else:
             visit(len(line) - 1)
-    t, x, us, d, sat, att = (np.asarray(col) for col in zip(*rows))
+    at, us, sat, att = (np.asarray(col) for col in zip(*rows))
+    t = line[at]
     info = {"plant": model.name, "controller": controller.kind,
             "rate_hz": controller.rate_hz, "diverged": diverged}
-    return Trajectory(t=t, x=x.reshape(-1, model.nx), u=us.reshape(-1, model.nu),
-                      d=d.reshape(-1, model.nd), states=model.states, controls=model.controls,
-                      disturbances=model.disturbances, shots=events,
+    return Trajectory(t=t, x=states[at], u=us.reshape(-1, model.nu),
+                      d=_recoil(pulse, events, b, t), states=model.states,
+                      controls=model.controls, disturbances=model.disturbances, shots=events,
                       saturated=sat.astype(bool), attitude_states=controller.attitude_states,
                       attitude_command=att.reshape(-1, len(controller.attitude_states)),
                       info=info, aim_states=model.aim)

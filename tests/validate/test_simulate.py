@@ -6,9 +6,11 @@ import csv
 import io
 import json
 
+import casadi as ca
 import control
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
 from recoilctl.design.pid import planar_pid
 from recoilctl.linearize import linearize
@@ -18,7 +20,7 @@ from recoilctl.ocp.mount import recoil_input
 from recoilctl.ocp.recoil import pulse
 from recoilctl.ocp.trim import operating_point
 from recoilctl.validate.scenario import Scenario
-from recoilctl.validate.simulate import simulate
+from recoilctl.validate.simulate import SimulationError, simulate
 
 GAINS = dict(kp_theta=2.1, kd_theta=0.42, kp_x=0.48, kd_x=0.51, kp_y=19.6, kd_y=10.5)
 OFFSET = 0.05
@@ -51,6 +53,51 @@ def test_impulse_delivered_is_exact_whatever_the_rate(plant, rate_hz):
     np.testing.assert_allclose(m * jump[model.state_index("x_dot")], impulse, rtol=1e-3)
     np.testing.assert_allclose(inertia * jump[model.state_index("theta_dot")], OFFSET * impulse,
                                rtol=1e-3)
+
+
+def replay(model, sc, traj, rate_hz):
+    """The states at ``traj.t`` integrated again from ``traj``'s held commands by scipy's
+    DOP853 at rtol 1e-13, one sample (and the pulse) at a time."""
+    x, u, d = model.f.mx_in(0), model.f.mx_in(1), model.f.mx_in(2)
+    f = ca.Function("f", [x, u, d], [model.f(x, u, d, model.p)]).expand()
+    b, shot = np.asarray(sc.recoil_input), traj.shots[0]
+    period = 1.0 / rate_hz
+    cuts = np.unique(np.round(np.concatenate(
+        [np.arange(0.0, sc.t_end + 1e-12, period), [shot.fired, shot.end, sc.t_end]]), 12))
+    state, rows = np.asarray(sc.x0, dtype=float), [np.asarray(sc.x0, dtype=float)]
+    for a, c in zip(cuts[:-1], cuts[1:]):
+        held = traj.u[np.searchsorted(traj.t, np.floor(a / period + 1e-9) * period - 1e-12)]
+        outputs = traj.t[(traj.t > a + 1e-12) & (traj.t <= c + 1e-12)]
+        sol = solve_ivp(lambda t, x: np.asarray(f(x, held, b * sc.pulse.force(t - shot.fired))
+                                                ).ravel(),
+                        (a, c), state, method="DOP853", rtol=1e-13, atol=1e-15,
+                        t_eval=np.union1d(outputs, [c]))
+        rows.extend(sol.y.T[np.isin(sol.t, outputs)])
+        state = sol.y[:, -1]
+    return np.array(rows)
+
+
+def test_integration_agrees_with_an_independent_integrator(plant):
+    model, op = plant
+    ctrl = planar_pid(model, op, gains=GAINS, rate_hz=250.0)
+    sc = scenario(model, op, t_end=0.3)
+    traj = simulate(model, ctrl, sc)
+    ref = replay(model, sc, traj, 250.0)
+    assert ref.shape == traj.x.shape
+    # through the pulse, to within what rtol 1e-10 promises
+    assert np.max(np.abs(traj.x - ref) / (1.0 + np.abs(ref))) < 5e-9
+    loose = simulate(model, ctrl, sc, rtol=1e-6, atol=1e-8)
+    assert np.max(np.abs(loose.x - replay(model, sc, loose, 250.0)) / (1.0 + np.abs(ref))) > 5e-9
+
+
+def test_a_non_finite_command_stops_the_simulation_with_its_time(plant):
+    model, op = plant
+    ctrl = planar_pid(model, op, gains=GAINS, rate_hz=250.0)
+    step = ctrl.step
+    ctrl.step = lambda t, x, z: (np.full(model.nu, np.nan) if t >= 0.05 else step(t, x, z)[0],
+                                 z)
+    with pytest.raises(SimulationError, match=r"commanded \[nan nan\] at t = 0.052 s"):
+        simulate(model, ctrl, scenario(model, op, t_end=0.2))
 
 
 def test_commands_are_held_between_samples(plant):
