@@ -357,7 +357,12 @@ def validate_beside(model: PlantModel, op: OperatingPoint,
                     ) -> tuple[dict[str, DesignResult], Any]:
     """:func:`validate_designs`, with one more job ``beside`` (the physical-limit OCP) run in
     the same workers, first, as the longest job: ``(designs' results, beside's result)``
-    (None without ``beside``). Its result must be picklable."""
+    (None without ``beside``). Its result must be picklable.
+
+    In workers the designs go out in reverse order: the main job lists the classical designs
+    first and the state-space ones and MPCs (a QP every sample) last, which take longest, so
+    the long jobs start first and the short ones fill in at the end.
+    """
     job = _Job(model, op, designs, scenarios, judging, launcher_direction, beside)
     items: list[str | None] = ([None] if beside is not None else []) + list(designs)
     done: dict[str | None, Any] = {}
@@ -369,7 +374,8 @@ def validate_beside(model: PlantModel, op: OperatingPoint,
                 done[name] = _task(job, name)
                 stop_if(interrupted)  # a solver of the last job may have swallowed one
     else:
-        for name, result in fork_map(_task, job, items, workers=workers):
+        longest_first = items[:1] + items[:0:-1] if beside is not None else items[::-1]
+        for name, result in fork_map(_task, job, longest_first, workers=workers):
             if progress:
                 label = name if name is not None else "physical limit"
                 progress(f"{label} done ({len(done) + 1} of {len(items)})")
