@@ -30,6 +30,8 @@ there.
 from __future__ import annotations
 
 import dataclasses
+import functools
+import threading
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -75,19 +77,18 @@ class World:
     scenario: Scenario
 
 
-def _unit_pulse(pulse: Pulse) -> Pulse:
-    """The pulse's shape with unit impulse on a unit duration (:meth:`Pulse.unit
-    <recoilctl.ocp.recoil.Pulse.unit>`): each world's pulse is it scaled by its own impulse and
-    duration. The compiled steps are built on it, not on the first world's pulse, so that a
-    world's trajectory does not depend on which world comes first in its batch."""
-    shape, times, forces = pulse.unit()
-    return Pulse(shape, 1.0, 1.0, times, forces)
+Shape = tuple[str, tuple[float, ...], tuple[float, ...]]
+"""A pulse's shape alone (:meth:`Pulse.unit <recoilctl.ocp.recoil.Pulse.unit>`)."""
 
 
-def _steps(model: PlantModel, pulse: Pulse | None, m: int, h: float, *, pulse_steps: int
+def _steps(model: PlantModel, shape: Shape | None, m: int, h: float, *, pulse_steps: int
            ) -> tuple[ca.Function, ca.Function]:
     """One sample's plant integration ``(x, u, t0, p, b, shot) -> x at its m substeps``,
     without and with the pulse split (module docstring); ``shot = (t_f, T, I)``.
+
+    The force is the pulse ``shape`` with unit impulse on a unit duration, scaled by each
+    world's own impulse and duration: the steps are not built on the first world's pulse, so
+    that a world's trajectory does not depend on which world comes first in its batch.
 
     The plain sample's four RK4 steps are inlined (fast); in the split sample, which runs
     only where a pulse falls, the RK4 step is one function called per step, which keeps the
@@ -98,7 +99,7 @@ def _steps(model: PlantModel, pulse: Pulse | None, m: int, h: float, *, pulse_st
     p, b = ca.SX.sym("p", len(model.p)), ca.SX.sym("b", nd)
     t, step, shot = ca.SX.sym("t"), ca.SX.sym("step"), ca.SX.sym("shot", 3)
 
-    unit = _unit_pulse(pulse) if pulse is not None else None
+    unit = Pulse(shape[0], 1.0, 1.0, shape[1], shape[2]) if shape is not None else None
 
     def rhs(xv: ca.SX, tv: ca.SX) -> ca.SX:
         if unit is None:
@@ -138,21 +139,50 @@ def _steps(model: PlantModel, pulse: Pulse | None, m: int, h: float, *, pulse_st
     return free, split
 
 
+class _Plant:
+    """A plant compared by identity (its arrays and CasADi functions do not hash)."""
+
+    def __init__(self, model: PlantModel):
+        self.model = model
+
+    def __hash__(self) -> int:
+        return id(self.model)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _Plant) and other.model is self.model
+
+
+@functools.lru_cache(maxsize=8)
+def _compiled_steps(plant: _Plant, shape: Shape | None, m: int, h: float, pulse_steps: int,
+                    worlds: int | None, thread: int
+                    ) -> tuple[ca.Function, CompiledFunction, CompiledFunction]:
+    """The plain sample's steps, and both compiled (for ``worlds`` worlds at once; None: one,
+    unmapped), made once per plant, pulse shape, grid and ``thread``.
+
+    Building and compiling them takes about 35 ms, half a one-world PID burst, and the
+    firing-rate search flies one burst after another. Each thread has its own: a compiled
+    function's argument buffers are its own.
+    """
+    free, split = _steps(plant.model, shape, m, h, pulse_steps=pulse_steps)
+    if worlds is None:
+        return free, CompiledFunction(free), CompiledFunction(split)
+    return free, CompiledFunction(free.map(worlds)), CompiledFunction(split.map(worlds))
+
+
 class _Batch:
     """The compiled pieces of one batch: plant steps and (closed form) the design's sample."""
 
     def __init__(self, model: PlantModel, controller: Controller, pulse: Pulse | None, m: int,
                  h: float, n: int, pulse_steps: int):
-        free, split = _steps(model, pulse, m, h, pulse_steps=pulse_steps)
-        self.free = free
         law = controller.sampled()
-        self.law = self.steps = None
-        if law is None:
-            self.steps = (CompiledFunction(free), CompiledFunction(split))
-            return
-        x, z = ca.SX.sym("x", model.nx), ca.SX.sym("z", law.size1_in(1))
-        self.law = CompiledFunction(ca.Function("rc_law", [x, z], list(law(x, z))).map(n))
-        self.steps = (CompiledFunction(free.map(n)), CompiledFunction(split.map(n)))
+        self.free, *steps = _compiled_steps(
+            _Plant(model), pulse.unit() if pulse is not None else None, m, h, pulse_steps,
+            None if law is None else n, threading.get_ident())
+        self.steps = tuple(steps)
+        self.law = None
+        if law is not None:
+            x, z = ca.SX.sym("x", model.nx), ca.SX.sym("z", law.size1_in(1))
+            self.law = CompiledFunction(ca.Function("rc_law", [x, z], list(law(x, z))).map(n))
 
 
 def _check(model: PlantModel, controller: Controller, worlds: Sequence[World]
