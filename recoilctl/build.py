@@ -20,7 +20,7 @@ from recoilctl.ocp.mount import recoil_input
 from recoilctl.ocp.plants import PLANTS
 from recoilctl.ocp.trim import OperatingPoint
 from recoilctl.study import DEFAULT_RATE_HZ, Study, StudyError, study_as_dict
-from recoilctl.validate.confirm import confirm_tuning
+from recoilctl.validate.confirm import NonlinearCheck, check_nonlinear, with_check
 from recoilctl.validate.evaluate import Judging
 from recoilctl.validate.scenario import Scenario
 
@@ -155,11 +155,13 @@ def select(candidates: Mapping[str, DesignFactory], names: tuple[str, ...] | Non
     return {n: f for n, f in candidates.items() if n in names}
 
 
-def analogy_tuning(study: Study, model: PlantModel, op: OperatingPoint) -> TuningResult:
+def analogy_tuning(study: Study, model: PlantModel, op: OperatingPoint, *,
+                   confirm: bool = True) -> TuningResult:
     """Thesis §3.2 on the study's planar PID, confirmed with the study's own launcher.
 
     The gain ranges are ``[tuning]``'s, else a quarter to four times the study's gains; the
-    nonlinear confirmation fires the study's launcher (none without one).
+    nonlinear confirmation (:func:`tuning_check`; none with ``confirm=False``) fires the
+    study's launcher (none without one).
 
     Raises
     ------
@@ -181,10 +183,20 @@ def analogy_tuning(study: Study, model: PlantModel, op: OperatingPoint) -> Tunin
                   channel=TUNING_CHANNELS.get(model.name, ("tau", "theta")),
                   method=spec.method, open_loops=spec.open_loops,
                   rate_hz=study.controller.rate_hz)
-    if study.launcher is None:
+    check = tuning_check(study, model, op, result) if confirm else None
+    if check is None:
         return result
-    return confirm_tuning(model, op, result, pulse=study.launcher.pulse,
-                          recoil_input=kick(study, model))
+    return dataclasses.replace(result, confirmation=with_check(result.confirmation, check))
+
+
+def tuning_check(study: Study, model: PlantModel, op: OperatingPoint, result: TuningResult
+                 ) -> NonlinearCheck | None:
+    """The tuned gains' check on the nonlinear loop, one shot of the study's launcher
+    (:func:`recoilctl.validate.confirm.check_nonlinear`); None without a launcher."""
+    if study.launcher is None:
+        return None
+    return check_nonlinear(model, op, result.confirmation, pulse=study.launcher.pulse,
+                           recoil_input=kick(study, model))
 
 
 def export_params(study: Study) -> dict[str, Any]:

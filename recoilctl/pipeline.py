@@ -3,10 +3,10 @@
 trim -> linear analysis (transfer functions, second-order fits) -> the thesis's analogy tuning
 -> every candidate design (:func:`recoilctl.build.design_candidates`) -> nonlinear validation of
 each design (single shot, trigger delays, a burst, the firing interval) and, beside it in the
-same workers, the physical-limit OCPs -> the verdict -> with ``campaign``, the robustness
-campaign (:mod:`recoilctl.robustness`). :func:`run` returns a :class:`RunResult`, which
-serialises to the run folder's ``results.json`` and ``metrics.json`` (:mod:`recoilctl.records`
-writes the folder). Nothing here reads or writes a file.
+same workers, the physical-limit OCPs and the tuning's nonlinear check -> the verdict -> with
+``campaign``, the robustness campaign (:mod:`recoilctl.robustness`). :func:`run` returns a
+:class:`RunResult`, which serialises to the run folder's ``results.json`` and ``metrics.json``
+(:mod:`recoilctl.records` writes the folder). Nothing here reads or writes a file.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import numpy as np
 
 from recoilctl.build import (analogy_tuning, build_controller, build_judging, build_plant,
                              build_scenario, design_candidates, launcher_direction, rate_of,
-                             select)
+                             select, tuning_check)
 from recoilctl.campaign import planned_timing
 from recoilctl.design.tuning import TuningResult
 from recoilctl.executors import SerialExecutor
@@ -34,6 +34,7 @@ from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.trim import OperatingPoint, operating_point
 from recoilctl.robustness import Robustness, assess
 from recoilctl.study import Study, StudyError, study_as_dict
+from recoilctl.validate.confirm import NonlinearCheck, with_check
 from recoilctl.validate.firing import FiringInterval, FiringSearch
 from recoilctl.validate.limit_firing import limit_firing_interval
 from recoilctl.validate.run import JITTERS_MS, DesignResult, RunScenarios, validate_beside
@@ -345,17 +346,25 @@ def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = 
             if study.controller is not None and study.controller.kind == "pid":
                 tuned_study = study if not quick else dataclasses.replace(
                     study, tuning=dataclasses.replace(study.tuning, grid=QUICK["tuning_grid"]))
-                tuning = analogy_tuning(tuned_study, model, op)
+                tuning = analogy_tuning(tuned_study, model, op, confirm=False)
             candidates = select(design_candidates(
                 study, model, op, tuned=dict(tuning.gains) if tuning else None), designs)
-            # The physical-limit OCPs run beside the designs, in the same workers.
-            results, limit = validate_beside(
+
+            def beside() -> tuple[LimitResult, NonlinearCheck | None]:
+                return (physical_limit_of(study, model, op, scenarios.single, quick=quick),
+                        tuning_check(study, model, op, tuning) if tuning else None)
+
+            # The physical-limit OCPs and the tuning's nonlinear check (which decides no
+            # gain) run beside the designs, in the same workers.
+            results, (limit, check) = validate_beside(
                 model, op, candidates, scenarios, build_judging(study),
                 launcher_direction=launcher_direction(study),
                 progress=(lambda name: stage(name if name.startswith("physical limit")
                                              else f"design {name}")) if progress else None,
-                workers=workers, beside=lambda: physical_limit_of(
-                    study, model, op, scenarios.single, quick=quick))
+                workers=workers, beside=beside)
+            if check is not None:
+                tuning = dataclasses.replace(
+                    tuning, confirmation=with_check(tuning.confirmation, check))
             robust = None
             if campaign:
                 stage(f"campaign of {campaign} samples")

@@ -9,6 +9,7 @@ it matters.
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -26,9 +27,31 @@ OUTPUT_POINTS = 4000
 """Output samples over the record."""
 
 
-def confirm_nonlinear(model: PlantModel, op: OperatingPoint, linear: Confirmation, *,
-                      pulse: Pulse, recoil_input: np.ndarray) -> Confirmation:
-    """``linear`` with the fits of the nonlinear sampled loop after one shot added.
+@dataclass(frozen=True)
+class NonlinearCheck:
+    """What one shot on the nonlinear sampled loop adds to a linear confirmation
+    (:func:`check_nonlinear`).
+
+    Parameters
+    ----------
+    least_squares, log_decrement : SecondOrderFit or None
+        Eq. (3.10) fitted to the response by least squares and by logarithmic decrement
+        (None where the response allows no fit).
+    shot_impulse : float
+        The channel impulse of the shot [the channel input's unit times s].
+    notes : tuple of str
+        What the check found besides the fits.
+    """
+
+    least_squares: SecondOrderFit | None
+    log_decrement: SecondOrderFit | None
+    shot_impulse: float
+    notes: tuple[str, ...] = ()
+
+
+def check_nonlinear(model: PlantModel, op: OperatingPoint, linear: Confirmation, *,
+                    pulse: Pulse, recoil_input: np.ndarray) -> NonlinearCheck:
+    """The fits of the nonlinear sampled loop after one shot, for ``linear``'s gains.
 
     One shot at ``t = 0`` through :func:`recoilctl.validate.simulate.simulate` (the planar
     PID of ``linear.gains`` at ``linear.rate_hz``, actuator limits), the shot reduced to the
@@ -54,29 +77,39 @@ def confirm_nonlinear(model: PlantModel, op: OperatingPoint, linear: Confirmatio
     recoil = np.zeros(model.nd)
     recoil[j] = np.asarray(recoil_input, dtype=float)[j]
     shot = float(recoil[j]) * pulse.impulse
-    notes = list(linear.notes)
-    fits: list[SecondOrderFit | None] = [None, None]
     if shot == 0.0:
-        notes.append(f"nonlinear: the shot gives no {channel[0]} impulse")
-    else:
-        controller = planar_pid(model, op, gains=linear.gains, rate_hz=linear.rate_hz)
-        record = linear.record_s
-        scenario = Scenario(t_end=pulse.duration + record, output_dt=record / OUTPUT_POINTS,
-                            x0=op.x, pulse=pulse, recoil_input=recoil, shots=(0.0,))
-        traj = simulate(model, controller, scenario)
-        after = traj.t >= pulse.duration
-        y = (traj.state(channel[1])[after] - op.x[model.state_index(channel[1])]) / shot
-        if traj.info["diverged"] is not None:
-            notes.append(f"nonlinear: diverged at t = {traj.info['diverged']:.4g} s")
-        else:
-            t = traj.t[after] - 0.5 * pulse.duration
-            fits = [fit_least_squares(t, y), fit_log_decrement(t, y)]
-            if fits[1] is None:
-                notes.append("nonlinear: no decaying oscillation for the logarithmic "
-                             "decrement")
-    return dataclasses.replace(linear, nonlinear_least_squares=fits[0],
-                               nonlinear_log_decrement=fits[1], shot_impulse=shot,
-                               notes=tuple(notes))
+        return NonlinearCheck(None, None, shot,
+                              (f"nonlinear: the shot gives no {channel[0]} impulse",))
+    controller = planar_pid(model, op, gains=linear.gains, rate_hz=linear.rate_hz)
+    record = linear.record_s
+    scenario = Scenario(t_end=pulse.duration + record, output_dt=record / OUTPUT_POINTS,
+                        x0=op.x, pulse=pulse, recoil_input=recoil, shots=(0.0,))
+    traj = simulate(model, controller, scenario)
+    if traj.info["diverged"] is not None:
+        return NonlinearCheck(None, None, shot,
+                              (f"nonlinear: diverged at t = {traj.info['diverged']:.4g} s",))
+    after = traj.t >= pulse.duration
+    y = (traj.state(channel[1])[after] - op.x[model.state_index(channel[1])]) / shot
+    t = traj.t[after] - 0.5 * pulse.duration
+    decrement = fit_log_decrement(t, y)
+    return NonlinearCheck(fit_least_squares(t, y), decrement, shot, () if decrement else (
+        "nonlinear: no decaying oscillation for the logarithmic decrement",))
+
+
+def with_check(linear: Confirmation, check: NonlinearCheck) -> Confirmation:
+    """``linear`` with the nonlinear ``check``'s fits, impulse and notes added."""
+    return dataclasses.replace(linear, nonlinear_least_squares=check.least_squares,
+                               nonlinear_log_decrement=check.log_decrement,
+                               shot_impulse=check.shot_impulse,
+                               notes=linear.notes + check.notes)
+
+
+def confirm_nonlinear(model: PlantModel, op: OperatingPoint, linear: Confirmation, *,
+                      pulse: Pulse, recoil_input: np.ndarray) -> Confirmation:
+    """``linear`` with the fits of the nonlinear sampled loop after one shot added
+    (:func:`check_nonlinear`)."""
+    return with_check(linear, check_nonlinear(model, op, linear, pulse=pulse,
+                                              recoil_input=recoil_input))
 
 
 def confirm_tuning(model: PlantModel, op: OperatingPoint, result: TuningResult, *,
