@@ -329,6 +329,7 @@ def _one(model: PlantModel, controller: Controller, batch: _Batch, x: np.ndarray
     design without a closed form. Stops at divergence."""
     controller.reset()
     angles = np.array(_angles(model, controller))
+    lo, hi = np.asarray(model.u_min, dtype=float), np.asarray(model.u_max, dtype=float)
     estimate = None
     for k in range(k_end + 1):
         previous = x[max((k - 1) * m - lag, 0)] if k else None
@@ -336,16 +337,17 @@ def _one(model: PlantModel, controller: Controller, batch: _Batch, x: np.ndarray
                                  noise.reading[k], noise.delta[k], noise.initial)
         a = controller.attitude_command(meas, controller.internal)
         cmd = np.asarray(controller(float(t[k * m]), meas), dtype=float)
-        applied = np.clip(cmd, model.u_min, model.u_max)
+        applied = np.minimum(np.maximum(cmd, lo), hi)
         span = slice(k * m, k * m + m)
         u[span], att[span], clipped[span] = applied, a, bool((applied != cmd).any())
         if k == k_end:
             return
         quiet = shots[k, 0] == _FAR
         x[k * m + 1:(k + 1) * m + 1] = batch.steps[int(not quiet)](
-            x[k * m], applied, [t[k * m]], p, b, shots[k])[0]
+            x[k * m], applied, t[k * m:k * m + 1], p, b, shots[k])[0]
         end = x[(k + 1) * m]
-        if not (np.isfinite(end).all() and (np.abs(end[angles]) <= ATTITUDE_LIMIT).all()):
+        if not (np.isfinite(end).all() and np.abs(end[angles]).max(initial=0.0)
+                <= ATTITUDE_LIMIT):
             x[(k + 1) * m + 1:] = np.nan
             return
 

@@ -49,7 +49,7 @@ class CompiledFunction:
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
         """The outputs for ``args`` (each float64 of its input's size), new arrays."""
         for i, (a, size) in enumerate(zip(args, self._sizes_in)):
-            if np.size(a) != size:
+            if (a.size if isinstance(a, np.ndarray) else np.size(a)) != size:
                 raise ValueError(f"{self.function.name()}: input {i} has {np.size(a)} values, "
                                  f"expected {size}")
         return [out.reshape(shape) for out, shape in
