@@ -93,9 +93,10 @@ class _CWriter:
             pad = "    " * depth
             inner = ",\n".join(pad + self.array(v, ctype, depth + 1) for v in values)
             return "{\n" + inner + "\n" + "    " * (depth - 1) + "}"
-        if ctype != "int" and _plain(values, ctype):  # every literal its repr: join at once
-            suffix = "f" if ctype == "float" else ""
-            return "{" + ", ".join([repr(float(v)) + suffix for v in values]) + "}"
+        if ctype != "int" and values and _plain(values, ctype):  # every literal its repr
+            # json writes each finite float as its repr, in one C loop
+            joined = json.dumps([float(v) for v in values])[1:-1]
+            return "{" + (joined.replace(", ", "f, ") + "f" if ctype == "float" else joined) + "}"
         return "{" + ", ".join(self.number(v, ctype) for v in values) + "}"
 
     def dims(self, base: str, shape: tuple[int, ...]) -> list[str]:
