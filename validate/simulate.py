@@ -60,15 +60,18 @@ class _Segments:
         s = ca.MX.sym("s")
         t = seg[0] + s * seg[1]
         force = seg[3] * pulse.casadi_force(t - seg[2]) if pulse is not None else ca.MX(0)
-        self._dae = {"x": x, "p": ca.vertcat(u, seg), "t": s,
-                     "ode": seg[1] * model.f(x, u, ca.DM(b) * force, model.p)}
+        # Expanded to SX once, not by every integrator made (one per distinct output grid).
+        ode = ca.Function("segment_ode", [x, u, seg, s], [
+            seg[1] * model.f(x, u, ca.DM(b) * force, model.p)]).expand()
+        xs, ps, ss = ca.SX.sym("x", model.nx), ca.SX.sym("p", model.nu + 4), ca.SX.sym("s")
+        self._dae = {"x": xs, "p": ps, "t": ss,
+                     "ode": ode(xs, ps[:model.nu], ps[model.nu:], ss)}
         # SUNDIALS and CasADi would print their own failure lines; a failure is reported as
         # SimulationError.
         self._opts = {"reltol": rtol, "abstol": atol, "max_num_steps": 100000,
                       "linear_multistep_method": "adams",
                       "nonlinear_solver_iteration": "functional",
-                      "disable_internal_warnings": True, "show_eval_warnings": False,
-                      "expand": True}
+                      "disable_internal_warnings": True, "show_eval_warnings": False}
         self._made: dict[tuple[tuple[float, ...], bool], Evaluator] = {}
 
     def __call__(self, grid: tuple[float, ...], in_pulse: bool, x0: np.ndarray,
