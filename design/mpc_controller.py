@@ -63,12 +63,13 @@ class PhaseSolver:
         self.u_x, self.u_c = form.u_x, form.u0 + form.u_w @ wv
         self.fixed_bounds = not (np.any(form.l_x) or np.any(form.u_x))
         self.first, self.n_inputs = form.first_input, form.inputs.stop - form.inputs.start
-        self._osqp_setup = dict(P=scale * form.P, q=self.q_c, A=form.A, l=self.l_c, u=self.u_c,
+        scaled = scale * form.P
+        self._osqp_setup = dict(P=scaled, q=self.q_c, A=form.A, l=self.l_c, u=self.u_c,
                                 **settings)
         self._osqp: osqp.OSQP | None = None
         self.dense = inverse is not None
         if inverse is not None:
-            upper = (scale * form.P).toarray()
+            upper = scaled.toarray()
             self.hess = upper + np.triu(upper, 1).T
             self.hess_inv = inverse[0]
             self.law = inverse[1:]
