@@ -20,7 +20,7 @@ from recoilctl.ocp.mount import recoil_input
 from recoilctl.ocp.plants import PLANTS
 from recoilctl.ocp.trim import OperatingPoint
 from recoilctl.study import DEFAULT_RATE_HZ, Study, StudyError, study_as_dict
-from recoilctl.validate.confirm import NonlinearCheck, check_nonlinear, with_check
+from recoilctl.validate.confirm import NonlinearCheck, check_nonlinear, tuning_with_check
 from recoilctl.validate.evaluate import Judging
 from recoilctl.validate.scenario import Scenario
 
@@ -186,7 +186,7 @@ def analogy_tuning(study: Study, model: PlantModel, op: OperatingPoint, *,
     check = tuning_check(study, model, op, result) if confirm else None
     if check is None:
         return result
-    return dataclasses.replace(result, confirmation=with_check(result.confirmation, check))
+    return tuning_with_check(result, check)
 
 
 def tuning_check(study: Study, model: PlantModel, op: OperatingPoint, result: TuningResult

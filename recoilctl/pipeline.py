@@ -34,7 +34,7 @@ from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.trim import OperatingPoint, operating_point
 from recoilctl.robustness import Robustness, assess
 from recoilctl.study import Study, StudyError, study_as_dict
-from recoilctl.validate.confirm import NonlinearCheck, with_check
+from recoilctl.validate.confirm import NonlinearCheck, tuning_with_check
 from recoilctl.validate.firing import FiringInterval, FiringSearch
 from recoilctl.validate.limit_firing import limit_firing_interval
 from recoilctl.validate.run import JITTERS_MS, DesignResult, RunScenarios, validate_beside
@@ -352,7 +352,7 @@ def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = 
 
             def beside() -> tuple[LimitResult, NonlinearCheck | None]:
                 return (physical_limit_of(study, model, op, scenarios.single, quick=quick),
-                        tuning_check(study, model, op, tuning) if tuning else None)
+                        None if tuning is None else tuning_check(study, model, op, tuning))
 
             # The physical-limit OCPs and the tuning's nonlinear check (which decides no
             # gain) run beside the designs, in the same workers.
@@ -363,8 +363,7 @@ def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = 
                                              else f"design {name}")) if progress else None,
                 workers=workers, beside=beside)
             if check is not None:
-                tuning = dataclasses.replace(
-                    tuning, confirmation=with_check(tuning.confirmation, check))
+                tuning = tuning_with_check(tuning, check)
             robust = None
             if campaign:
                 stage(f"campaign of {campaign} samples")

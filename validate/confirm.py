@@ -112,8 +112,13 @@ def confirm_nonlinear(model: PlantModel, op: OperatingPoint, linear: Confirmatio
                                               recoil_input=recoil_input))
 
 
+def tuning_with_check(result: TuningResult, check: NonlinearCheck) -> TuningResult:
+    """The tuning ``result`` with the nonlinear ``check`` added to its confirmation."""
+    return dataclasses.replace(result, confirmation=with_check(result.confirmation, check))
+
+
 def confirm_tuning(model: PlantModel, op: OperatingPoint, result: TuningResult, *,
                    pulse: Pulse, recoil_input: np.ndarray) -> TuningResult:
     """The tuning ``result`` with its confirmation checked on the nonlinear model."""
-    return dataclasses.replace(result, confirmation=confirm_nonlinear(
-        model, op, result.confirmation, pulse=pulse, recoil_input=recoil_input))
+    return tuning_with_check(result, check_nonlinear(model, op, result.confirmation,
+                                                     pulse=pulse, recoil_input=recoil_input))

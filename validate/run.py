@@ -374,7 +374,7 @@ def validate_beside(model: PlantModel, op: OperatingPoint,
                 done[name] = _task(job, name)
                 stop_if(interrupted)  # a solver of the last job may have swallowed one
     else:
-        longest_first = items[:1] + items[:0:-1] if beside is not None else items[::-1]
+        longest_first = ([None] if beside is not None else []) + list(designs)[::-1]
         for name, result in fork_map(_task, job, longest_first, workers=workers):
             if progress:
                 label = name if name is not None else "physical limit"
