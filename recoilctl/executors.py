@@ -38,13 +38,22 @@ class ExecutorError(ValueError):
     """An executor cannot be set up as asked (the message names the option)."""
 
 
+def one_blas_thread() -> threadpool_limits:
+    """BLAS on one thread while the context lasts, as in every worker (:func:`_start_worker`):
+    a task run in this process then gives the numbers it gives in a worker (a product on two
+    BLAS threads sums in another order, which moves the last bits)."""
+    return threadpool_limits(1)
+
+
 class SerialExecutor(Executor):
-    """Runs each task when it is submitted, in this process."""
+    """Runs each task when it is submitted, in this process, on one BLAS thread."""
 
     def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future:
         future: Future = Future()
         try:
-            future.set_result(fn(*args, **kwargs))
+            with one_blas_thread():
+                result = fn(*args, **kwargs)
+            future.set_result(result)
         except Exception as err:  # noqa: BLE001 -- delivered through the future, as a pool does
             future.set_exception(err)
         return future
@@ -199,8 +208,9 @@ def fork_map(fn: Callable[[Any, Any], Any], shared: Any, items: Sequence[Any], *
     ``shared`` is inherited by the workers when they fork, never pickled, so it may hold what
     cannot cross a process boundary (closures, compiled CasADi functions); ``fn`` must be a
     top-level function and its results picklable. Items go out in order, the next to the first
-    worker free. With one worker (or one item) everything runs in this process, in order. An
-    interrupt, an error or a consumer that stops early stops the workers at once.
+    worker free. With one worker (or one item) everything runs in this process, in order, on one
+    BLAS thread as in a worker. An interrupt, an error or a consumer that stops early stops the
+    workers at once.
 
     Each worker has a pipe of its own, and nothing else is shared: a worker stopped while it
     sends holds no lock another process waits on (``multiprocessing.Pool`` can hang in
@@ -209,7 +219,9 @@ def fork_map(fn: Callable[[Any, Any], Any], shared: Any, items: Sequence[Any], *
     count = min(workers or default_workers(), len(items))
     if count <= 1:
         for item in items:
-            yield item, fn(shared, item)
+            with one_blas_thread():
+                value = fn(shared, item)
+            yield item, value
         return
     context = multiprocessing.get_context("fork")
     procs, conns = [], []

@@ -90,3 +90,18 @@ def test_forked_workers_run_blas_on_one_thread_and_leave_the_parent_as_it_was():
         assert [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"] == before
     for threads, env in seen.values():
         assert threads and all(n == 1 for n in threads) and env == "1"
+
+
+def test_work_run_in_this_process_runs_blas_on_one_thread_as_a_worker_does():
+    import numpy  # noqa: F401 -- loads its OpenBLAS
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from recoilctl.executors import SerialExecutor
+    with threadpool_limits(2):  # a parent on two BLAS threads, whatever its environment
+        before = [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+        assert any(n > 1 for n in before)
+        in_place = dict(fork_map(_blas_threads, None, ["a", "b"], workers=1))
+        serial = SerialExecutor().submit(_blas_threads, None, "c").result()
+        assert [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"] == before
+    for threads, _ in [*in_place.values(), serial]:
+        assert threads and all(n == 1 for n in threads)

@@ -23,7 +23,7 @@ from recoilctl.design.controller import Controller
 from recoilctl.design.gains import GainTable
 from recoilctl.design.kind import DesignFactory
 from recoilctl.design.stability import UnstableError, require_stable
-from recoilctl.executors import fork_map
+from recoilctl.executors import fork_map, one_blas_thread
 from recoilctl.interrupts import stop_if, watching
 from recoilctl.linearize.linear_model import linearize
 from recoilctl.ocp.model import PlantModel
@@ -371,7 +371,8 @@ def validate_beside(model: PlantModel, op: OperatingPoint,
             for name in items:
                 if progress:
                     progress(name if name is not None else "physical limit")
-                done[name] = _task(job, name)
+                with one_blas_thread():  # as in a worker
+                    done[name] = _task(job, name)
                 stop_if(interrupted)  # a solver of the last job may have swallowed one
     else:
         longest_first = ([None] if beside is not None else []) + list(designs)[::-1]
