@@ -101,13 +101,15 @@ def test_no_message_ends_in_an_empty_list(overrides):
     assert "()" not in message and "of )" not in message
 
 
-@pytest.mark.parametrize("after_s", [1.0, 20.0])
-def test_an_interrupted_run_stops_promptly_and_leaves_no_run_folder(tmp_path, after_s):
+@pytest.mark.parametrize("after_s, quick", [(1.0, ["--quick"]), (12.0, [])])
+def test_an_interrupted_run_stops_promptly_and_leaves_no_run_folder(tmp_path, after_s, quick):
     """Ctrl-C during the imports (which lose a SIGINT) or deep in the designs' simulations
-    (where CVODES takes it for a failed step, or recovers from it)."""
+    (where CVODES takes it for a failed step, or recovers from it): 12 s into the full run,
+    which validates the designs from about 1 s to 30 s on two cores (a quick run can be over
+    by then)."""
     out = tmp_path / "run"
     script = Path(sys.executable).with_name("recoilctl")
-    proc = subprocess.Popen([str(script), "run", "--quick", "--quiet", "--out", str(out)],
+    proc = subprocess.Popen([str(script), "run", *quick, "--quiet", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=dict(os.environ, OPENBLAS_NUM_THREADS="1"))
     time.sleep(after_s)
