@@ -1,9 +1,10 @@
 """The ``recoilctl`` command line: every verb takes a study (or the built-in default).
 
 This module declares the verbs and their arguments and turns every failure into its one line;
-each verb's command is in :mod:`recoilctl.commands`. Bad input of any kind ends with one line on
-stderr and exit status 2, with nothing written; an interrupt (Ctrl-C) with exit status 130; a
-library warning is said in one line, never as a raw warning.
+each verb's command is in :mod:`recoilctl.commands`, imported only once a verb runs (it imports
+every stage, which takes seconds), so that ``--help`` answers at once. Bad input of any kind
+ends with one line on stderr and exit status 2, with nothing written; an interrupt (Ctrl-C)
+with exit status 130; a library warning is said in one line, never as a raw warning.
 """
 
 from __future__ import annotations
@@ -15,26 +16,27 @@ import warnings
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from recoilctl import commands, text
-from recoilctl.benchmarks.verb import BENCHMARKS
-from recoilctl.design import registry
-from recoilctl.design.codegen import CodegenError
-from recoilctl.design.controller import ControllerError
-from recoilctl.design.stability import UnstableError
-from recoilctl.design.tuning import TuningError
-from recoilctl.executors import EXECUTORS, ExecutorError
+from recoilctl import choices, text
 from recoilctl.interrupts import stop_if, watching
 from recoilctl.launch import INTERRUPTED
-from recoilctl.ocp.params import ParameterError
-from recoilctl.ocp.recoil import RecoilError
-from recoilctl.ocp.trim import TrimError
-from recoilctl.pipeline import QUICK
-from recoilctl.study import StudyError
-from recoilctl.verbs import linearize_report, simulate_report, tune_report
 from recoilctl.version import __version__
 
-USER_ERRORS = (StudyError, ParameterError, TrimError, ControllerError, RecoilError,
-               UnstableError, TuningError, CodegenError, ExecutorError)
+_USER_ERRORS = (("recoilctl.study", "StudyError"), ("recoilctl.ocp.params", "ParameterError"),
+                ("recoilctl.ocp.trim", "TrimError"),
+                ("recoilctl.design.controller", "ControllerError"),
+                ("recoilctl.ocp.recoil", "RecoilError"),
+                ("recoilctl.design.stability", "UnstableError"),
+                ("recoilctl.design.tuning", "TuningError"),
+                ("recoilctl.design.codegen.cwrite", "CodegenError"),
+                ("recoilctl.executors", "ExecutorError"))
+"""The errors that mean bad input (one line, exit 2): each one's module and name."""
+
+
+def _user_errors() -> tuple[type[Exception], ...]:
+    """The errors of :data:`_USER_ERRORS` whose modules are imported: looked up as an error
+    propagates, without importing the stages (seconds) for one they cannot have raised."""
+    return tuple(getattr(sys.modules[module], name) for module, name in _USER_ERRORS
+                 if module in sys.modules)
 
 
 class UsageError(Exception):
@@ -56,12 +58,19 @@ def _study_arguments(parser: argparse.ArgumentParser, *, json_flag: bool = True)
 
 def _executor_arguments(parser: argparse.ArgumentParser, *, what: str = "campaign batches"
                         ) -> None:
-    parser.add_argument("--executor", choices=EXECUTORS,
+    parser.add_argument("--executor", choices=choices.EXECUTORS,
                         help=f"where {what} run (default: processes, all cores; dask with "
                         "--scheduler)")
     parser.add_argument("--scheduler", metavar="ADDR", help="a running Dask scheduler, "
                         "tcp://host:port (implies --executor dask)")
     parser.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+
+
+def _kinds() -> tuple[str, ...]:
+    """The design kinds ``--method`` offers: the registry's once it is imported (a kind from
+    outside the package is registered there), else the built-in kinds, which are its own."""
+    registry = sys.modules.get("recoilctl.design.registry")
+    return choices.KINDS if registry is None else registry.names()
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -71,45 +80,40 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"recoilctl {__version__}")
     verbs = parser.add_subparsers(dest="verb", required=True, parser_class=_Parser)
 
-    def verb(name: str, doc: str, command: Callable[..., int], *, study: bool = True,
-             json_flag: bool = True, autopilot: bool = False) -> argparse.ArgumentParser:
+    def verb(name: str, doc: str, *, study: bool = True, json_flag: bool = True,
+             autopilot: bool = False) -> argparse.ArgumentParser:
         sub = verbs.add_parser(name, help=doc)
         if autopilot:
             sub.add_argument("autopilot", choices=("px4", "ardupilot"))
         if study:
             _study_arguments(sub, json_flag=json_flag)
-        sub.set_defaults(run=command)
         return sub
 
-    verb("linearize", "trim, linearise, transfer functions and second-order fits",
-         commands.study_verb(linearize_report, text.linearize))
-    verb("simulate", "nonlinear closed loop through the study's shots, with per-shot metrics",
-         commands.study_verb(simulate_report, text.simulate))
-    verb("tune", "spring-mass-damper analogy tuning (thesis §3.2)",
-         commands.study_verb(tune_report, text.tune))
-    run_ = verb("run", "the whole pipeline: designs, validation, exports, report", commands.cmd_run)
+    verb("linearize", "trim, linearise, transfer functions and second-order fits")
+    verb("simulate", "nonlinear closed loop through the study's shots, with per-shot metrics")
+    verb("tune", "spring-mass-damper analogy tuning (thesis §3.2)")
+    run_ = verb("run", "the whole pipeline: designs, validation, exports, report")
     run_.add_argument("--out", default="recoilctl-run", metavar="DIR",
                       help="output folder (default: ./recoilctl-run)")
-    run_.add_argument("--quick", action="store_true", help=f"reduced scenarios ({QUICK})")
+    run_.add_argument("--quick", action="store_true",
+                      help=f"reduced scenarios ({choices.QUICK})")
     run_.add_argument("--designs", metavar="A,B,...", help="only these candidate designs")
     run_.add_argument("--quiet", action="store_true", help="no progress display")
     run_.add_argument("--campaign", type=int, metavar="N", help="fly every design in N worlds "
                       "drawn from [campaign]'s spreads: the report's robustness section")
     _executor_arguments(run_, what="the designs' validation (local processes) and campaign "
                         "batches")
-    rpt = verb("report", "rebuild a run's report from its saved results", commands.cmd_report,
-               study=False)
+    rpt = verb("report", "rebuild a run's report from its saved results", study=False)
     rpt.add_argument("run_dir", metavar="RUN_DIR")
-    cmp_ = verb("compare", "what changed between two runs", commands.cmd_compare, study=False)
+    cmp_ = verb("compare", "what changed between two runs", study=False)
     cmp_.add_argument("run_a", metavar="RUN_A")
     cmp_.add_argument("run_b", metavar="RUN_B")
     cmp_.add_argument("--json", action="store_true", help="print one JSON object")
-    des = verb("design", "a controller design and its gain table", commands.cmd_design)
-    des.add_argument("--method", choices=registry.names(),
+    des = verb("design", "a controller design and its gain table")
+    des.add_argument("--method", choices=_kinds(),
                      help="design method (default: the study's controller.kind)")
-    gen = verb("codegen", "a design as a self-contained C99 module <out>/<kind>.{h,c}",
-               commands.cmd_codegen)
-    gen.add_argument("--method", choices=registry.names(),
+    gen = verb("codegen", "a design as a self-contained C99 module <out>/<kind>.{h,c}")
+    gen.add_argument("--method", choices=_kinds(),
                      help="design method (default: the study's controller.kind)")
     gen.add_argument("--out", default="code", metavar="DIR",
                      help="output folder (default: ./code)")
@@ -117,15 +121,15 @@ def build_parser() -> argparse.ArgumentParser:
     width.add_argument("--float32", action="store_true", help="single-precision reals")
     width.add_argument("--float64", action="store_true",
                        help="double-precision reals (the default)")
-    ben = verb("bench", "benchmarks that print measured figures and ratios", commands.cmd_bench)
-    ben.add_argument("what", choices=BENCHMARKS, help="what to benchmark (mpc and codegen run "
-                     "their fixed planar3dof and quad3d problems; tune sweeps the study; "
-                     "campaign flies the study's campaign on every executor)")
+    ben = verb("bench", "benchmarks that print measured figures and ratios")
+    ben.add_argument("what", choices=choices.BENCHMARKS, help="what to benchmark (mpc and "
+                     "codegen run their fixed planar3dof and quad3d problems; tune sweeps the "
+                     "study; campaign flies the study's campaign on every executor)")
     ben.add_argument("--grid", type=int, default=100, help="points per gain axis (tune)")
-    ben.add_argument("--quick", action="store_true", help="short closed loops, fewer samples (mpc, codegen, "
-                     "campaign)")
+    ben.add_argument("--quick", action="store_true", help="short closed loops, fewer samples "
+                     "(mpc, codegen, campaign)")
     cam = verb("campaign", "Monte Carlo campaign: every design in worlds drawn from the "
-               "field's spreads", commands.cmd_campaign)
+               "field's spreads")
     cam.add_argument("--samples", type=int, help="worlds (default: campaign.samples)")
     _executor_arguments(cam)
     cam.add_argument("--designs", metavar="A,B,...", help="only these candidate designs")
@@ -133,7 +137,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="campaign folder (default: ./recoilctl-campaign)")
     cam.add_argument("--resume", action="store_true", help="complete the campaign in --out")
     swp = verb("sweep", "the study's design over a grid or Latin hypercube of its settings: "
-               "every point flown, the table and its Pareto front", commands.cmd_sweep)
+               "every point flown, the table and its Pareto front")
     swp.add_argument("--param", action="append", default=[], metavar="KEY=LO:HI[:N][:log][:int]",
                      help="a swept range of a study key: N grid points (default 5), evenly "
                      "spaced in the logarithm with log, rounded to integers with int")
@@ -149,16 +153,16 @@ def build_parser() -> argparse.ArgumentParser:
     swp.add_argument("--out", default="recoilctl-sweep", metavar="DIR",
                      help="sweep folder (default: ./recoilctl-sweep)")
     rep = verb("reproduce", "the thesis's chapter 3 and 5 tables in simulation, as Markdown",
-               commands.cmd_reproduce, json_flag=False)
+               json_flag=False)
     rep.add_argument("--out", metavar="FILE", help="write the page here (default: stdout)")
     exp = verb("export", "a design as PX4 (QGroundControl .params) or ArduPilot (.param) "
-               "parameters, range-checked", commands.cmd_export, autopilot=True)
+               "parameters, range-checked", autopilot=True)
     exp.add_argument("--design", required=True, metavar="NAME",
                      help="a candidate design of the study (as in run --designs)")
     exp.add_argument("--out", metavar="FILE", help="write the parameter file here (and a "
                      "cascade-ff profile as <stem>.ff.csv, <stem>.ff.h); default: stdout")
     imp = verb("import", "a PX4 or ArduPilot parameter file as a cascade design on the "
-               "study's plant", commands.cmd_import, study=False, autopilot=True)
+               "study's plant", study=False, autopilot=True)
     imp.add_argument("file", metavar="FILE")
     _study_arguments(imp)
     return parser
@@ -171,6 +175,28 @@ def _say_warning(message: Any, category: type[Warning], filename: str, lineno: i
     print(f"recoilctl: warning ({origin}): {str(message).splitlines()[0]}", file=sys.stderr)
 
 
+def _command(verb: str, interrupted: Callable[[], bool]) -> Callable[[argparse.Namespace], int]:
+    """The command of ``verb``, imported now with every stage.
+
+    The imports take seconds (CasADi, python-control, SciPy, Matplotlib) and some of them lose
+    a SIGINT that arrives meanwhile, or fail instead (an extension module interrupted while it
+    initialises): an interrupt noted during them stops the program as soon as they end.
+    """
+    try:
+        from recoilctl import commands, verbs
+    except BaseException:
+        if not interrupted():
+            raise
+        raise KeyboardInterrupt from None
+    stop_if(interrupted)
+    reports = {"linearize": (verbs.linearize_report, text.linearize),
+               "simulate": (verbs.simulate_report, text.simulate),
+               "tune": (verbs.tune_report, text.tune)}
+    if verb in reports:
+        return commands.study_verb(*reports[verb])
+    return getattr(commands, f"cmd_{verb}")  # every other verb's command is named after it
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status (0 ok, 1 a design failed, 2 bad input, 130
     interrupted)."""
@@ -178,12 +204,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         warnings.showwarning = _say_warning
         try:
             args = build_parser().parse_args(argv)
-            status = args.run(args)
+            status = _command(args.verb, interrupted)(args)
             stop_if(interrupted)  # the verb finished although a solver swallowed Ctrl-C
             return status
         except UsageError as err:
             print(f"recoilctl: usage error: {err}", file=sys.stderr)
-        except USER_ERRORS as err:
+        except _user_errors() as err:
             print(f"recoilctl: error: {err}", file=sys.stderr)
         except KeyboardInterrupt as err:
             # A verb that keeps what finished (a campaign) says so in the interrupt.

@@ -1,8 +1,9 @@
 """The ``recoilctl`` console script: the command line, watched for Ctrl-C from its first line.
 
-Importing the command line takes seconds (CasADi, python-control, SciPy, Matplotlib), and some
-of those imports lose a SIGINT that arrives meanwhile. The interrupt watch therefore starts
-before them, and an interrupt noted during the imports stops the program as soon as they end.
+The command line imports the stages only once a verb runs; those imports take seconds
+(CasADi, python-control, SciPy, Matplotlib), and some of them lose a SIGINT that arrives
+meanwhile. The interrupt watch therefore starts here, before every import, and an interrupt
+noted during the imports stops the program as soon as they end (:func:`recoilctl.cli.main`).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ def main() -> int:
     """Run the command line (:func:`recoilctl.cli.main`) on ``sys.argv``."""
     with watching() as interrupted:
         try:
-            from recoilctl import cli  # the seconds-long import, watched (module docstring)
+            from recoilctl import cli
             stop_if(interrupted)
         except BaseException:
             # An extension module interrupted while it initialises fails to import instead.
