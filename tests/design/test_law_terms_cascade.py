@@ -1,0 +1,245 @@
+"""The autopilot cascade term by term: every PX4 and ArduPilot parameter of an axis non-zero
+(attitude P, rate P, I with a limit that is reached, D, FF, K, every filter), the height loop,
+a rate set-point held between attitude-loop samples and, on ``quad3d``, the quaternion error and
+the yaw torque low-pass. Each is stepped sample by sample through the Controller interface
+against the module docstring's equations written out here: the filters and integrator
+integrated by fourth-order Runge-Kutta over each sample with the measurement held (a second
+method for the design's exact zero-order hold), the integrator clamped at the sample's end, and
+the command mixed through the torque scale and mixer in closed form."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from recoilctl.design.cascade import CascadeSettings, cascade
+from recoilctl.ocp import planar3dof, quad3d
+from recoilctl.ocp.trim import operating_point
+
+RATE_HZ = 250.0
+DT = 1.0 / RATE_HZ
+SUBSTEPS = 200
+SQRT2 = math.sqrt(2.0)
+HEIGHT = {"kp_z": 2.0, "kd_z": 3.0}
+
+PLANAR = planar3dof.build()
+PLANAR_OP = operating_point(PLANAR)
+PP = planar3dof.Planar3DofParams()
+CT = PP.f_max / 2  # one rotor of a rotor pair [N]
+TORQUE_SCALE = {"px4": 2 * SQRT2 * CT * PP.L1, "ardupilot": 2 * CT * PP.L1}  # [N m]
+PLANAR_SP = {"theta": 0.02, "y": 0.3}
+# theta [rad], theta_dot [rad/s], y [m], y_dot [m/s] of six samples.
+PLANAR_SAMPLES = [(0.03, 0.5, 0.1, 0.2), (0.01, -0.4, 0.15, -0.3), (-0.05, 0.1, 0.2, 0.4),
+                  (0.07, 0.9, 0.25, 0.0), (0.00, -0.2, 0.3, -0.1), (-0.02, 0.3, 0.35, 0.1)]
+
+PX4_PITCH = {"MC_PITCH_P": 5.0, "MC_PITCHRATE_P": 0.12, "MC_PITCHRATE_I": 0.3,
+             "MC_PITCHRATE_D": 0.004, "MC_PITCHRATE_FF": 0.05, "MC_PITCHRATE_K": 0.8,
+             "MC_PR_INT_LIM": 0.0003, "IMU_GYRO_CUTOFF": 40.0, "IMU_DGYRO_CUTOFF": 20.0}
+AP_PITCH = {"ATC_ANG_PIT_P": 4.5, "ATC_RAT_PIT_P": 0.135, "ATC_RAT_PIT_I": 0.3,
+            "ATC_RAT_PIT_D": 0.0036, "ATC_RAT_PIT_FF": 0.04, "ATC_RAT_PIT_IMAX": 0.0001,
+            "ATC_RAT_PIT_FLTT": 20.0, "ATC_RAT_PIT_FLTE": 10.0, "ATC_RAT_PIT_FLTD": 15.0,
+            "INS_GYRO_FILTER": 30.0}
+
+
+def wc(hz: float) -> float:
+    return 2 * math.pi * hz
+
+
+def rk4(f, s: np.ndarray) -> np.ndarray:
+    """``s' = f(s)`` over one sample."""
+    h = DT / SUBSTEPS
+    for _ in range(SUBSTEPS):
+        k1 = f(s)
+        k2 = f(s + h / 2 * k1)
+        k3 = f(s + h / 2 * k2)
+        k4 = f(s + h * k3)
+        s = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return s
+
+
+def butterworth(y: float, yd: float, u: float, hz: float) -> tuple[float, float]:
+    """y'' = wc^2 (u - y) - sqrt2 wc y' as the pair (y', y'')."""
+    return yd, wc(hz) ** 2 * (u - y) - SQRT2 * wc(hz) * yd
+
+
+class Px4Axis:
+    """One PX4 rate axis, module docstring: state (gyro lp, its rate, D-term lp, its rate,
+    K I integral[, torque lp])."""
+
+    def __init__(self, v: dict[str, float], *, tq_cutoff: float = 0.0):
+        self.v, self.tq = v, tq_cutoff
+        self.s = np.zeros(6 if tq_cutoff else 5)
+
+    def raw_torque(self, s: np.ndarray, r: float) -> float:
+        v = self.v
+        return (v["K"] * v["P"] * (r - s[0]) + s[4] - v["K"] * v["D"] * s[3] + v["FF"] * r)
+
+    def step(self, r: float, w: float) -> float:
+        v = self.v
+        out = self.s[5] if self.tq else self.raw_torque(self.s, r)
+
+        def f(s):
+            ds = np.zeros_like(s)
+            ds[0], ds[1] = butterworth(s[0], s[1], w, v["GYRO"])
+            ds[2], ds[3] = butterworth(s[2], s[3], w, v["DGYRO"])
+            ds[4] = v["K"] * v["I"] * (r - s[0])
+            if self.tq:
+                ds[5] = wc(self.tq) * (self.raw_torque(s, r) - s[5])
+            return ds
+
+        self.s = rk4(f, self.s)
+        self.s[4] = min(max(self.s[4], -v["LIM"]), v["LIM"])
+        return out
+
+
+class ArduPilotAxis:
+    """One ArduPilot rate axis, module docstring: state (gyro lp, its rate, target lp, error
+    lp, derivative lp, integral)."""
+
+    def __init__(self, v: dict[str, float]):
+        self.v = v
+        self.s = np.zeros(6)
+
+    def step(self, r: float, w: float) -> float:
+        v = self.v
+        s = self.s
+        out = (v["P"] * s[3] + v["FF"] * s[2] + v["D"] * wc(v["FLTD"]) * (s[3] - s[4]) + s[5])
+
+        def f(s):
+            ds = np.zeros_like(s)
+            ds[0], ds[1] = butterworth(s[0], s[1], w, v["GYRO"])
+            ds[2] = wc(v["FLTT"]) * (r - s[2])
+            ds[3] = wc(v["FLTE"]) * ((s[2] - s[0]) - s[3])
+            ds[4] = wc(v["FLTD"]) * (s[3] - s[4])
+            ds[5] = v["I"] * s[3]
+            return ds
+
+        self.s = rk4(f, self.s)
+        self.s[5] = min(max(self.s[5], -v["IMAX"]), v["IMAX"])
+        return out
+
+
+def px4_terms(v: dict[str, float], att: str, rate: str, lim: str) -> dict[str, float]:
+    return {"ATT": v[att], **{t: v[rate + t] for t in ("P", "I", "D", "FF", "K")},
+            "LIM": v[lim], "GYRO": v["IMU_GYRO_CUTOFF"], "DGYRO": v["IMU_DGYRO_CUTOFF"]}
+
+
+def planar_state(theta, theta_dot, y, y_dot) -> np.ndarray:
+    x = np.asarray(PLANAR_OP.x, float).copy()
+    for name, value in (("theta", theta), ("theta_dot", theta_dot), ("y", y), ("y_dot", y_dot)):
+        x[PLANAR.state_index(name)] = value
+    return x
+
+
+def planar_command(torque_n: float, theta: float, y: float, y_dot: float, autopilot: str
+                   ) -> np.ndarray:
+    """Tilt-compensated height PD and F1 + F2 = T, L2 F2 - L1 F1 = G_tau torque."""
+    trim = float(np.sum(PLANAR_OP.u))
+    mass = trim / PP.g
+    thrust = (trim - mass * (HEIGHT["kp_z"] * (y - PLANAR_SP["y"]) + HEIGHT["kd_z"] * y_dot)
+              ) / math.cos(theta)
+    moment = TORQUE_SCALE[autopilot] * torque_n
+    return np.array([(thrust * PP.L2 - moment) / (PP.L1 + PP.L2),
+                     (thrust * PP.L1 + moment) / (PP.L1 + PP.L2)])
+
+
+@pytest.mark.parametrize("autopilot, values, divider", [
+    ("px4", PX4_PITCH, 1), ("px4", PX4_PITCH, 2), ("ardupilot", AP_PITCH, 1),
+    ("ardupilot", AP_PITCH, 2)])
+def test_planar_pitch_axis_every_term_by_hand(autopilot, values, divider):
+    ctrl = cascade(PLANAR, PLANAR_OP, rate_hz=RATE_HZ, setpoint=PLANAR_SP,
+                   settings=CascadeSettings(autopilot=autopilot, values=values, **HEIGHT,
+                                            attitude_rate_hz=RATE_HZ / divider))
+    if autopilot == "px4":
+        terms = px4_terms(values, "MC_PITCH_P", "MC_PITCHRATE_", "MC_PR_INT_LIM")
+        hand, integral, limit = Px4Axis(terms), 4, terms["LIM"]
+    else:
+        terms = {"ATT": values["ATC_ANG_PIT_P"], "GYRO": values["INS_GYRO_FILTER"],
+                 **{k[len("ATC_RAT_PIT_"):]: values[k] for k in values
+                    if k.startswith("ATC_RAT_PIT_")}}
+        hand, integral, limit = ArduPilotAxis(terms), 5, terms["IMAX"]
+    z = ctrl.initial_internal()
+    assert z.size == hand.s.size + (divider > 1)
+    clamped = []
+    r = 0.0
+    for k, (theta, theta_dot, y, y_dot) in enumerate(PLANAR_SAMPLES):
+        if k % divider == 0:
+            r = terms["ATT"] * (PLANAR_SP["theta"] - theta)
+        want = planar_command(hand.step(r, theta_dot), theta, y, y_dot, autopilot)
+        u, z = ctrl.step(k * DT, planar_state(theta, theta_dot, y, y_dot), z)
+        np.testing.assert_allclose(u, want, rtol=1e-9)
+        np.testing.assert_allclose(z[:hand.s.size], hand.s, rtol=1e-8, atol=1e-12)
+        if divider > 1:
+            assert z[-1] == pytest.approx(r, rel=1e-12)
+        clamped.append(abs(hand.s[integral]) == limit)
+    # The integral runs free at first and is then held at its limit.
+    assert not clamped[0] and any(clamped)
+
+
+QUAD = quad3d.build()
+QUAD_OP = operating_point(QUAD)
+QP = quad3d.Quad3dParams()
+QUAD_CT = QP.k * QP.gamma_max
+QUAD_SCALE = np.array([2 * QUAD_CT * QP.L, 2 * QUAD_CT * QP.L, 4 * QUAD_CT * QP.b / QP.k])
+QUAD_SP = {"phi": 0.02, "theta": -0.03, "psi": 0.1, "z": 0.5}
+PX4_QUAD = {"MC_ROLL_P": 6.0, "MC_PITCH_P": 5.0, "MC_YAW_P": 2.5,
+            "MC_ROLLRATE_P": 0.14, "MC_ROLLRATE_I": 0.25, "MC_ROLLRATE_D": 0.003,
+            "MC_ROLLRATE_FF": 0.02, "MC_ROLLRATE_K": 1.1, "MC_RR_INT_LIM": 0.3,
+            "MC_PITCHRATE_P": 0.12, "MC_PITCHRATE_I": 0.3, "MC_PITCHRATE_D": 0.004,
+            "MC_PITCHRATE_FF": 0.05, "MC_PITCHRATE_K": 0.8, "MC_PR_INT_LIM": 0.0012,
+            "MC_YAWRATE_P": 0.2, "MC_YAWRATE_I": 0.1, "MC_YAWRATE_D": 0.002,
+            "MC_YAWRATE_FF": 0.03, "MC_YAWRATE_K": 0.9, "MC_YR_INT_LIM": 0.3,
+            "IMU_GYRO_CUTOFF": 40.0, "IMU_DGYRO_CUTOFF": 20.0, "MC_YAW_TQ_CUTOFF": 5.0}
+# phi, theta, psi [rad], p, q, r [rad/s], z [m], z_dot [m/s] of six samples; the last is
+# yawed more than half a turn from the set-point, where the error takes the shorter way.
+QUAD_SAMPLES = [(0.10, -0.20, 0.30, 0.5, -0.3, 0.2, 0.1, 0.3),
+                (-0.15, 0.25, -0.10, -0.8, 0.6, -0.4, 0.6, -0.2),
+                (0.30, 0.05, 1.20, 1.5, 0.9, 0.7, 0.0, 0.0),
+                (0.02, -0.03, 0.10, 0.0, 0.0, 0.0, 0.5, 0.0),
+                (-0.05, 0.10, -0.40, -0.2, 0.4, 1.0, 0.3, 0.5),
+                (0.04, 0.02, -3.10, 0.1, -0.2, 0.3, 0.4, 0.1)]
+
+
+def quad_rows(thrust: float, tau: np.ndarray) -> np.ndarray:
+    """Eq. (2.28)'s mixer (corrected) inverted row by row [rad^2/s^2]."""
+    base = thrust / (4 * QP.k)
+    roll, pitch, yaw = tau[0] / (2 * QP.k * QP.L), tau[1] / (2 * QP.k * QP.L), tau[2] / (4 * QP.b)
+    return np.array([base + roll + yaw, base - pitch - yaw, base - roll + yaw, base + pitch - yaw])
+
+
+def quaternion_error(phi: float, theta: float, psi: float) -> np.ndarray:
+    """2 sign(q_e,w) q_e,xyz of q_e = q^-1 q_sp, Z-Y-X Euler angles body to inertial."""
+    q = Rotation.from_euler("ZYX", [psi, theta, phi])
+    q_sp = Rotation.from_euler("ZYX", [QUAD_SP["psi"], QUAD_SP["theta"], QUAD_SP["phi"]])
+    qe = (q.inv() * q_sp).as_quat()  # x, y, z, w
+    return 2 * math.copysign(1.0, qe[3]) * qe[:3]
+
+
+def test_quad3d_three_axes_with_quaternion_error_and_yaw_torque_lowpass_by_hand():
+    ctrl = cascade(QUAD, QUAD_OP, rate_hz=RATE_HZ, setpoint=QUAD_SP,
+                   settings=CascadeSettings(values=PX4_QUAD, **HEIGHT))
+    axes = [Px4Axis(px4_terms(PX4_QUAD, "MC_ROLL_P", "MC_ROLLRATE_", "MC_RR_INT_LIM")),
+            Px4Axis(px4_terms(PX4_QUAD, "MC_PITCH_P", "MC_PITCHRATE_", "MC_PR_INT_LIM")),
+            Px4Axis(px4_terms(PX4_QUAD, "MC_YAW_P", "MC_YAWRATE_", "MC_YR_INT_LIM"),
+                    tq_cutoff=PX4_QUAD["MC_YAW_TQ_CUTOFF"])]
+    att = np.array([PX4_QUAD["MC_ROLL_P"], PX4_QUAD["MC_PITCH_P"], PX4_QUAD["MC_YAW_P"]])
+    trim = QP.k * float(np.sum(QUAD_OP.u))
+    mass = trim / QP.g
+    z = ctrl.initial_internal()
+    for k, (phi, theta, psi, p, q, r, height, climb) in enumerate(QUAD_SAMPLES):
+        x = np.asarray(QUAD_OP.x, float).copy()
+        for name, value in zip(("phi", "theta", "psi", "p", "q", "r", "z", "z_dot"),
+                               (phi, theta, psi, p, q, r, height, climb)):
+            x[QUAD.state_index(name)] = value
+        rate_sp = att * quaternion_error(phi, theta, psi)
+        torque_n = np.array([a.step(sp, w) for a, sp, w in zip(axes, rate_sp, (p, q, r))])
+        thrust = (trim - mass * (HEIGHT["kp_z"] * (height - QUAD_SP["z"])
+                                 + HEIGHT["kd_z"] * climb)) / (math.cos(phi) * math.cos(theta))
+        u, z = ctrl.step(k * DT, x, z)
+        np.testing.assert_allclose(u, quad_rows(thrust, QUAD_SCALE * torque_n), rtol=1e-9)
+        np.testing.assert_allclose(z, np.concatenate([a.s for a in axes]), rtol=1e-8,
+                                   atol=1e-12)
+    assert abs(axes[1].s[4]) == PX4_QUAD["MC_PR_INT_LIM"]
