@@ -1,6 +1,9 @@
 """The report as data: a list of blocks (headings, paragraphs, tables, figures) that the HTML
 and the Markdown renderers both draw, so the two pages hold the same content.
 
+A figure of every design, kept one click away behind the featured designs' figure, is
+``collapsed``: folded in ``<details>`` in the HTML, a link to its PNG in the Markdown.
+
 A large table also carries a :class:`CsvFile`, its full-precision copy written next to the
 report (``tables/<name>.csv``): the HTML keeps the table collapsed and links the file, the
 Markdown only links it.
@@ -76,10 +79,13 @@ class Table:
 
 @dataclass(frozen=True)
 class Figure:
-    """A figure by name (:data:`recoilctl.report.document.FIGURES`) with its caption."""
+    """A figure by name (:data:`recoilctl.report.document.FIGURES`) with its caption;
+    ``collapsed`` folds it away in the HTML (one click opens it) and makes it a link in the
+    Markdown."""
 
     name: str
     caption: str
+    collapsed: bool = False
 
     @property
     def alt(self) -> str:

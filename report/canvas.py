@@ -14,6 +14,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.legend import Legend
 
+from recoilctl.report.standing import featured
+
 
 def new_figure(width: float, height: float) -> Figure:
     """An empty figure of ``width`` x ``height`` [in] with a constrained layout."""
@@ -30,14 +32,18 @@ def png_bytes(fig: Figure, *, dpi: int = 100) -> bytes:
 
 
 def design_colors(results: Mapping[str, Any]) -> dict[str, Any]:
-    """A fixed colour per design, in the order of ``results["designs"]`` (distinct up to 20).
+    """A fixed colour per design (distinct up to 20), the same in every figure.
 
-    The first ten designs take the ten strong colours of ``tab20``, the next ten their light
-    companions, so that neighbouring designs never share a hue.
+    The featured designs (:func:`~recoilctl.report.standing.featured`) come first, then the
+    others in the order of ``results["designs"]``; the first ten take the ten strong colours of
+    ``tab20``, the next ten their light companions, so that the featured designs are drawn in
+    strong colours and neighbouring designs never share a hue.
     """
     cmap = colormaps["tab20"]
     order = [2 * i for i in range(10)] + [2 * i + 1 for i in range(10)]
-    return {name: cmap(order[i % 20]) for i, name in enumerate(results["designs"])}
+    first = featured(results)
+    names = list(first) + [n for n in results["designs"] if n not in first]
+    return {name: cmap(order[i % 20]) for i, name in enumerate(names)}
 
 
 def figure_legend(fig: Figure, axes: Iterable[Axes], *, loc: str = "outside right upper",

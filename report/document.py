@@ -7,6 +7,7 @@ renderers and the writer draw exactly the figures that the blocks name.
 
 from __future__ import annotations
 
+from functools import partial
 from typing import Any, Callable, Mapping
 
 from matplotlib.figure import Figure as MplFigure
@@ -24,6 +25,7 @@ from recoilctl.report.response_figures import attitude_figure, commands_figure, 
 from recoilctl.report.robustness import robustness_blocks
 from recoilctl.report.robustness_figures import robustness_figure
 from recoilctl.report.scenarios import burst_blocks, jitter_blocks, time_blocks
+from recoilctl.report.standing_figures import standing_figure
 from recoilctl.report.summary import comparison_blocks, verdict_blocks
 from recoilctl.report.tuning_figures import tuning_figure
 
@@ -34,10 +36,16 @@ SECTIONS: tuple[Section, ...] = (verdict_blocks, requirements_blocks, comparison
                                  study_blocks, linear_blocks, tuning_blocks)
 """The report's sections, in reading order."""
 FIGURES: dict[str, Callable[[Mapping[str, Any]], MplFigure]] = {
+    "standing": standing_figure,
     "attitude": attitude_figure, "position": position_figure, "commands": commands_figure,
-    "jitter": jitter_figure, "burst": burst_figure, "tuning": tuning_figure,
-    "robustness": robustness_figure}
-"""Builder of each figure a :class:`~recoilctl.report.blocks.Figure` block may name."""
+    "jitter": jitter_figure,
+    "attitude-all": partial(attitude_figure, every=True),
+    "position-all": partial(position_figure, every=True),
+    "commands-all": partial(commands_figure, every=True),
+    "jitter-all": partial(jitter_figure, every=True),
+    "burst": burst_figure, "tuning": tuning_figure, "robustness": robustness_figure}
+"""Builder of each figure a :class:`~recoilctl.report.blocks.Figure` block may name (a name
+ending ``-all`` draws every design, the figure without it the featured ones)."""
 
 
 def title(results: Mapping[str, Any]) -> str:
@@ -55,9 +63,9 @@ def report_blocks(results: Mapping[str, Any]) -> list[Block]:
 
 
 def figure_names(results: Mapping[str, Any]) -> list[str]:
-    """Every figure the report shows, in reading order (``attitude``, ``position``,
-    ``commands``, ``robustness``, ``jitter``, ``burst``, ``tuning``; only those the results
-    can fill)."""
+    """Every figure the report shows, in reading order (``standing``, ``robustness``,
+    ``attitude``, ``attitude-all``, ..., ``jitter``, ``jitter-all``, ``burst``, ``tuning``;
+    only those the results can fill)."""
     return [b.name for b in report_blocks(results) if isinstance(b, Figure)]
 
 

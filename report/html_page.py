@@ -1,6 +1,7 @@
 """The report as one self-contained HTML page: inline CSS, figures as base64 PNG ``data:``
 URIs (no external URL, opens offline). Large tables stay on the page collapsed in
-``<details>``, with a relative link to their CSV copy next to the page."""
+``<details>``, with a relative link to their CSV copy next to the page, and so do the figures
+of every design behind the featured designs' ones."""
 
 from __future__ import annotations
 
@@ -80,8 +81,9 @@ def _block(b: Block, pngs: Mapping[str, bytes]) -> str:
         return f'<p class="verdict">{e(b.text)}</p>' if b.verdict else f"<p>{e(b.text)}</p>"
     if isinstance(b, Table):
         return _table(b)
-    return (f'<figure id="fig-{e(b.name)}"><img src="{data_uri(pngs[b.name])}" '
-            f'alt="{e(b.alt)}"><figcaption>{e(b.caption)}</figcaption></figure>')
+    out = (f'<figure id="fig-{e(b.name)}"><img src="{data_uri(pngs[b.name])}" '
+           f'alt="{e(b.alt)}"><figcaption>{e(b.caption)}</figcaption></figure>')
+    return f"<details><summary>{e(b.alt)}</summary>{out}</details>" if b.collapsed else out
 
 
 def render_html(results: Mapping[str, Any], *,

@@ -1,5 +1,6 @@
 """The report as Markdown, block for block the HTML page's content, except that a table kept
-in a CSV file is only linked (with its one-line description), not written out.
+in a CSV file is only linked (with its one-line description), not written out, and a
+collapsed figure (every design's, behind the featured ones') is only linked.
 
 Figures link ``<figure_dir>/<name>.png`` files when given a ``figure_dir`` (many Markdown
 viewers drop ``data:`` images) and embed ``data:`` URIs without one.
@@ -46,6 +47,10 @@ def _block(b: Block, image: Callable[[str], str]) -> str:
         return ("> " if b.verdict else "") + md_escape(b.text)
     if isinstance(b, Table):
         return _table(b)
+    if b.collapsed:
+        rest = b.caption[len(b.alt):].lstrip(". ")
+        return f"- [{_link_text(b.alt)}]({image(b.name)})" + (f": {md_escape(rest)}" if rest
+                                                                else "")
     return f"![{_link_text(b.alt)}]({image(b.name)})\n\n*{md_escape(b.caption)}*"
 
 

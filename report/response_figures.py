@@ -1,11 +1,13 @@
 """Figures of the single shot against time: attitude (with the physical-limit OCP), position
-and rotor commands, one line per design that has a trajectory.
+and rotor commands, one line per featured design (:func:`~recoilctl.report.standing.featured`:
+the verdict's design and the best baseline of each family) or, with ``every=True``, per
+design that has a trajectory.
 
 Each design keeps its colour (:func:`~recoilctl.report.canvas.design_colors`) and the
-verdict's best design is drawn thick, on top; a design without a trajectory is left out, one
-whose single shot diverged is drawn dashed with the axes scaled to the others so that its
-divergence does not flatten them. Shots are marked by vertical lines at each pulse start
-(``gid="shot"``).
+verdict's design (:func:`~recoilctl.report.standing.lead_design`) is drawn thick, on top; a
+design without a trajectory is left out, one whose single shot diverged is drawn dashed with
+the axes scaled to the others so that its divergence does not flatten them. Shots are marked
+by vertical lines at each pulse start (``gid="shot"``).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from matplotlib.figure import Figure
 
 from recoilctl.ocp.aim_error import THREE_AXIS
 from recoilctl.report.canvas import design_colors, figure_legend, new_figure, series
+from recoilctl.report.standing import featured, lead_design
 from recoilctl.report.status import parse_status
 from recoilctl.validate.metrics import POSITION_STATES, effort_key
 from recoilctl.validate.pointing import PLANAR
@@ -26,17 +29,20 @@ from recoilctl.validate.pointing import PLANAR
 SHOT_GID = "shot"
 """``gid`` of the vertical lines that mark the shots."""
 _OUTLINE = [patheffects.Stroke(linewidth=4.0, foreground="0.1"), patheffects.Normal()]
-"""A dark outline that picks the verdict's best design out of the other lines."""
+"""A dark outline that picks the verdict's design out of the other lines."""
 _COMMAND_UNITS = (("N", "N^2*s"), ("rad^2/s^2", "rad^4/s^3"))
 """Command unit and the unit of its control effort (:mod:`recoilctl.validate.metrics`)."""
 
 
-def trajectories(results: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
-    """Single-shot trajectory of every design that has one, by design name."""
+def trajectories(results: Mapping[str, Any], *, every: bool = True
+                 ) -> dict[str, dict[str, Any]]:
+    """Single-shot trajectory by design name, in the results' order: of every design that has
+    one, or (``every=False``) of the :func:`~recoilctl.report.standing.featured` ones."""
+    chosen = None if every else set(featured(results))
     out = {}
     for name, design in results["designs"].items():
         single = design.get("single") or {}
-        if single.get("trajectory"):
+        if single.get("trajectory") and (chosen is None or name in chosen):
             out[name] = single["trajectory"]
     return out
 
@@ -76,15 +82,17 @@ def _scale_to_stable(ax: Axes, stable: list[np.ndarray], any_unstable: bool) -> 
 
 def _time_figure(results: Mapping[str, Any], names: Callable[[dict[str, Any]], Sequence[str]],
                  group: str, label: Callable[[str, dict[str, Any]], str],
-                 title: str, *, scale: float = 1.0) -> tuple[Figure, dict[str, Axes]]:
-    """One subplot per signal, one line per design with a trajectory, the shots marked."""
-    trajs = trajectories(results)
+                 title: str, *, every: bool, scale: float = 1.0
+                 ) -> tuple[Figure, dict[str, Axes]]:
+    """One subplot per signal, one line per design drawn (:func:`trajectories`), the shots
+    marked."""
+    trajs = trajectories(results, every=every)
     if not trajs:
         raise ValueError("no design has a trajectory to plot")
     first = next(iter(trajs.values()))
     signals = list(names(first))
     colors = design_colors(results)
-    best = (results.get("verdict") or {}).get("best")
+    best = lead_design(results)
     # Tall enough for the legend beside the axes: one row per design, the shots, the OCP.
     fig = new_figure(9.5, max(2.4 * len(signals) + 0.6, 0.22 * (len(trajs) + 2) + 0.8))
     axes = fig.subplots(len(signals), 1, squeeze=False, sharex=True)[:, 0]
@@ -130,8 +138,9 @@ def _unit(traj: Mapping[str, Any], name: str, default: Callable[[], str]) -> str
     return units[name] if name in units else default()
 
 
-def attitude_figure(results: Mapping[str, Any]) -> Figure:
-    """Attitude [deg] against time [s] for every design through the shot.
+def attitude_figure(results: Mapping[str, Any], *, every: bool = False) -> Figure:
+    """Attitude [deg] against time [s] through the shot, of the featured designs (of every
+    design with ``every=True``).
 
     ``theta`` for a planar plant, ``phi, theta, psi`` for a three-axis one; the physical-limit
     OCP's ``theta_deg`` (``results["ocp"]``) is drawn over ``theta`` as the best any controller
@@ -140,7 +149,8 @@ def attitude_figure(results: Mapping[str, Any]) -> Figure:
     fig, axes = _time_figure(
         results, lambda traj: attitude_states(list(traj["states"]), traj.get("aim_states", ())),
         "states",
-        lambda name, _: f"{name} [deg]", "Attitude through the shot", scale=180.0 / np.pi)
+        lambda name, _: f"{name} [deg]", "Attitude through the shot", every=every,
+        scale=180.0 / np.pi)
     ocp = results.get("ocp") or {}
     if ocp.get("t") and ocp.get("theta_deg") and "theta" in axes:
         axes["theta"].plot(series(ocp["t"]), series(ocp["theta_deg"]), color="black",
@@ -149,23 +159,25 @@ def attitude_figure(results: Mapping[str, Any]) -> Figure:
     return fig
 
 
-def position_figure(results: Mapping[str, Any]) -> Figure:
-    """Position ``x, y[, z]`` [m] against time [s] for every design (the position states are
-    in metres in every plant; a trajectory's ``units`` are used where given)."""
+def position_figure(results: Mapping[str, Any], *, every: bool = False) -> Figure:
+    """Position ``x, y[, z]`` [m] against time [s] of the featured designs (of every design
+    with ``every=True``; the position states are in metres in every plant, a trajectory's
+    ``units`` are used where given)."""
     fig, _ = _time_figure(
         results, lambda traj: [p for p in POSITION_STATES if p in traj["states"]], "states",
         lambda name, traj: f"{name} [{_unit(traj, name, lambda: 'm')}]",
-        "Position through the shot")
+        "Position through the shot", every=every)
     figure_legend(fig, fig.axes)
     return fig
 
 
-def commands_figure(results: Mapping[str, Any]) -> Figure:
-    """Rotor commands (``F1, F2`` [N], ``gamma1..4`` [rad^2/s^2]) against time [s]; the unit
-    is the trajectory's ``units`` entry, else :func:`command_unit`."""
+def commands_figure(results: Mapping[str, Any], *, every: bool = False) -> Figure:
+    """Rotor commands (``F1, F2`` [N], ``gamma1..4`` [rad^2/s^2]) against time [s] of the
+    featured designs (of every design with ``every=True``); the unit is the trajectory's
+    ``units`` entry, else :func:`command_unit`."""
     fig, _ = _time_figure(
         results, lambda traj: list(traj["controls"]), "controls",
         lambda name, traj: f"{name} [{_unit(traj, name, lambda: command_unit(results))}]",
-        "Rotor commands through the shot")
+        "Rotor commands through the shot", every=every)
     figure_legend(fig, fig.axes)
     return fig

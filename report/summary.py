@@ -1,14 +1,18 @@
-"""The report's lead: the verdict with the trade-offs, and the comparison of every design on
-the single shot against the physical-limit OCP."""
+"""The report's lead: the verdict in at most three sentences, the figure of where every design
+stands against the requirements, the trade-offs, and the comparison of every design on the
+single shot against the physical-limit OCP."""
 
 from __future__ import annotations
 
 from typing import Any, Mapping
 
-from recoilctl.report.blocks import Block, Heading, Paragraph, table
+from recoilctl.report.blocks import Block, Figure, Heading, Paragraph, table
 from recoilctl.report.comparison import comparison_columns, comparison_rows, trade_offs
 from recoilctl.report.format import MISSING, format_value
+from recoilctl.report.standing import standings
+from recoilctl.report.standing_figures import shown
 from recoilctl.report.status import parse_status
+from recoilctl.report.verdict import verdict_sentences
 
 
 def _later_failures(results: Mapping[str, Any]) -> list[str]:
@@ -17,15 +21,33 @@ def _later_failures(results: Mapping[str, Any]) -> list[str]:
             if parse_status(d.get("status")).failed_scenarios]
 
 
+def _standing_figure(results: Mapping[str, Any]) -> list[Block]:
+    """The figure of every design against the requirements (none without a burst)."""
+    rows = shown(results)
+    if not rows:
+        return []
+    left = [f"{s.name} ({results['designs'][s.name].get('status')})"
+            for s in standings(results).values() if not s.has_burst]
+    shots = next((d["firing"].get("shots") for d in results["designs"].values()
+                  if d.get("firing")), None)
+    burst = f"a {shots}-shot burst" if shots else "a burst"
+    return [Figure("standing", "Every design against the requirements. One row per design, "
+                   "in the verdict's order (the verdict's design shaded): its firing "
+                   f"interval, the shortest spacing of {burst} that meets every requirement "
+                   "(triangle: none up to the longest interval searched, drawn there; dashed: "
+                   "the physical-limit OCP's), and over the requirement burst its worst exit "
+                   "error, station excursion and tilt against the study's bounds (red lines; "
+                   "dot: within, cross: beyond). Settling after the last shot is not drawn; "
+                   "the requirements table lists every miss."
+                   + (" Not drawn (no burst): " + ", ".join(left) + "." if left else ""))]
+
+
 def verdict_blocks(results: Mapping[str, Any]) -> list[Block]:
-    """The verdict, the trade-off sentence and which designs the verdict leaves out."""
-    verdict = results.get("verdict") or {}
-    text = verdict.get("text") or "No verdict in the results."
-    best = verdict.get("best")
+    """The verdict, the figure of where each design stands, the trade-off sentence and which
+    designs the verdict leaves out."""
     blocks: list[Block] = [Heading(2, "Verdict"),
-                           Paragraph((f"Best design: {best}. " if best else "") + text,
-                                     verdict=True),
-                           Paragraph(trade_offs(results))]
+                           Paragraph(" ".join(verdict_sentences(results)), verdict=True),
+                           *_standing_figure(results), Paragraph(trade_offs(results))]
     later = _later_failures(results)
     if later:
         blocks.append(Paragraph("Single shot completed, a later scenario failed (in the "

@@ -98,7 +98,10 @@ def test_unstable_design_does_not_set_the_scale(results):
     mpc["single"]["trajectory"]["states"]["theta"] = [v + 100.0 * i for i, v in
                                                       enumerate(theta)]
     diverged["ocp"] = None
-    (ax,) = figs.attitude_figure(diverged).axes
+    # An unstable design is never featured; the figure of every design draws it.
+    assert "mpc_preview" not in [ln.get_label() for ln in
+                                 figs.attitude_figure(diverged).axes[0].get_lines()]
+    (ax,) = figs.attitude_figure(diverged, every=True).axes
     stable = np.degrees(results["designs"]["pid_thesis"]["single"]["trajectory"]["states"]
                         ["theta"])
     lo, hi = ax.get_ylim()

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import pytest
 
-from recoilctl.report import (MISSING, Table, comparison_columns, comparison_rows, format_value,
-                              render_figures, render_html, render_markdown, report_blocks,
-                              trade_offs, write_report)
+from recoilctl.report import (MISSING, Figure, Table, comparison_columns, comparison_rows,
+                              format_value, render_figures, render_html, render_markdown,
+                              report_blocks, trade_offs, write_report)
 
 DATA_URI = re.compile(r"data:image/png;base64,[A-Za-z0-9+/=]+")
 
@@ -124,7 +124,8 @@ def _comparison(tables: list[dict]) -> list[list[str]]:
 
 def test_every_image_is_an_embedded_png_with_a_caption(page, pngs):
     parsed = _Page(page)
-    assert parsed.images and len(parsed.images) == len(pngs) == 6
+    # attitude, position, commands and jitter, each featured and of every design; burst, tuning
+    assert parsed.images and len(parsed.images) == len(pngs) == 10
     for src in parsed.images:
         assert src.startswith("data:image/png;base64,")
         assert base64.b64decode(src.split(",", 1)[1]).startswith(b"\x89PNG\r\n\x1a\n")
@@ -200,17 +201,25 @@ def test_markdown_has_the_same_tables_and_captions_as_the_html(results, page, ma
     assert _md_tables(markdown) == {c: r for c, r in html_tables.items()
                                     if c not in _filed(results)}
     assert len(html_tables) >= 12
-    captions = [f["caption"] for f in _Page(page).figures]
+    figures = [b for b in report_blocks(results) if isinstance(b, Figure)]
+    assert [f["caption"] for f in _Page(page).figures] == [b.caption for b in figures]
     md_captions = [_md_unescape(line[1:-1]) for line in markdown.splitlines()
                    if line.startswith("*") and not line.startswith("**")]
-    assert md_captions == captions
-    links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", markdown)
-    assert links == [f"figures/{name}.png" for name in pngs]
+    assert md_captions == [b.caption for b in figures if not b.collapsed]
+    # A collapsed figure is a link to its PNG in the Markdown, with its caption after it.
+    images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", markdown)
+    assert images == [f"figures/{b.name}.png" for b in figures if not b.collapsed]
+    linked = re.findall(r"^- \[([^\]]*)\]\((figures/[^)]+)\): (.*)$", markdown, re.MULTILINE)
+    assert [(_md_unescape(alt), link, _md_unescape(rest)) for alt, link, rest in linked] == [
+        (b.alt, f"figures/{b.name}.png", b.caption[len(b.alt) + 2:]) for b in figures
+        if b.collapsed]
+    assert [b.name for b in figures if b.collapsed] == [
+        "attitude-all", "position-all", "commands-all", "jitter-all"]
 
 
 def test_markdown_without_a_figure_dir_embeds_the_figures(results, pngs):
     text = render_markdown(results, figures=pngs)
-    uris = re.findall(r"!\[[^\]]*\]\((data:image/png;base64,[^)]+)\)", text)
+    uris = re.findall(r"\]\((data:image/png;base64,[^)]+)\)", text)
     assert [base64.b64decode(u.split(",", 1)[1]) for u in uris] == list(pngs.values())
 
 
@@ -245,7 +254,8 @@ def test_write_report_writes_every_file_atomically(results, tmp_path, monkeypatc
     written = write_report(results, tmp_path / "run")
     assert set(written) == {"report.html", "report.md"} | {
         f"figures/{n}.png" for n in ("tuning", "attitude", "position", "commands", "jitter",
-                                     "burst")} | {"tables/study.csv"} | {
+                                     "attitude-all", "position-all", "commands-all",
+                                     "jitter-all", "burst")} | {"tables/study.csv"} | {
         f"tables/tuning_{q}_{m}.csv" for q in ("zeta", "wd") for m in ("thesis", "exact")}
     assert sorted(dst for _, dst in replaced) == sorted(written.values())
     for src, dst in replaced:
@@ -315,9 +325,10 @@ def test_markdown_leads_with_the_verdict_and_the_comparison(results, markdown):
 def test_markdown_stays_small_whatever_the_grid(results, full_grid, markdown):
     small = len(markdown.encode())
     big = len(render_markdown(full_grid, figure_dir="figures").encode())
-    assert small < 9_500  # 8.8 kB for the fixture (9.7 kB with its 4 x 3 grids written out)
+    # 10.5 kB for the fixture, 1.1 kB of it the links to the figures of every design.
+    assert small < 11_000
     # Seven 40 x 40 grids wrote 101 kB into report.md; now each grid is one link line.
-    assert big < 10_000
+    assert big < 11_500
     assert big - small < 3 * 300  # three more grids, three more lines
 
 

@@ -23,6 +23,6 @@ def test_status_says_whether_the_single_shot_held(text, ok, held, later):
 def test_a_later_failure_is_drawn_solid_an_unstable_shot_dashed(results, status, style):
     data = copy.deepcopy(results)
     data["designs"]["mpc_preview"]["status"] = status
-    (ax,) = attitude_figure(data).axes
+    (ax,) = attitude_figure(data, every=True).axes
     (line,) = [ln for ln in ax.get_lines() if ln.get_label() == "mpc_preview"]
     assert line.get_linestyle() == style
