@@ -27,8 +27,9 @@ from recoilctl.ocp.recoil import Pulse
 from recoilctl.ocp.trim import OperatingPoint
 
 DesignFactory = Callable[[tuple[float, ...], float], Controller]
-"""Builds a design for a scenario's commanded shot times [s] and trigger jitter [s]: designs
-that anticipate the shot (a preview MPC) are told what a flight controller would know."""
+"""Builds a design for the times a scenario's shots are due [s] (commanded plus the trigger's
+known latency) and the trigger jitter planned for [s]: designs that anticipate the shot (a
+preview MPC) are told what a flight controller would know."""
 
 
 class OptionError(ValueError):

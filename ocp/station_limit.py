@@ -36,8 +36,8 @@ import casadi as ca
 import numpy as np
 
 from recoilctl.ocp.aim_error import bound_error, bound_tilt, error_of, tilt_rad
-from recoilctl.ocp.limit import (POSITION_STATES, effort, initial_guess, interpolated,
-                                 output_times, solve_ipopt)
+from recoilctl.ocp.limit import effort, initial_guess, interpolated, solve_ipopt
+from recoilctl.ocp.limit_problem import POSITION_STATES, output_times
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.recoil import Pulse
 from recoilctl.ocp.transcription import TranscriptionSettings, multiple_shooting, shooting_grid

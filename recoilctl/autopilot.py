@@ -41,7 +41,7 @@ from recoilctl.io import read_text, write_atomic
 from recoilctl.linearize.linear_model import linearize
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.trim import OperatingPoint, operating_point
-from recoilctl.pipeline import select
+from recoilctl.pipeline import recorded_plan, select
 from recoilctl.study import Study
 from recoilctl.version import __version__
 
@@ -161,8 +161,9 @@ def write_run_autopilot(folder: Path, designs: dict[str, GainTable], study: Stud
 
 
 def study_design(study: Study, name: str) -> tuple[PlantModel, OperatingPoint, GainTable]:
-    """The main job's candidate ``name`` of ``study``, built for the study's shots (the
-    analogy tuning runs first for a study with a planar PID, as in the main job).
+    """The main job's candidate ``name`` of ``study``, built for the shots the main job
+    records it for (:func:`recoilctl.pipeline.recorded_plan`; the analogy tuning runs first
+    for a study with a planar PID, as in the main job).
 
     Raises
     ------
@@ -171,14 +172,13 @@ def study_design(study: Study, name: str) -> tuple[PlantModel, OperatingPoint, G
     """
     model = build_plant(study)
     op = operating_point(model)
-    shots, jitter = study.scenario.shots, study.scenario.trigger_jitter
     tuned = None
     if study.controller is not None and study.controller.kind == "pid":
         # As the main job does: the tuned PID is the cascade baselines' source.
         tuned = dict(analogy_tuning(study, model, op).gains)
     candidates = design_candidates(study, model, op, tuned=tuned)
     factory = select(candidates, (name,))[name]
-    return model, op, factory(tuple(shots), jitter).gain_table()
+    return model, op, recorded_plan(study, model, op).build(factory).gain_table()
 
 
 def export_verb(study: Study, autopilot: str, design: str, out: str | None

@@ -23,6 +23,7 @@ from recoilctl.study import DEFAULT_RATE_HZ, Study, StudyError, study_as_dict
 from recoilctl.validate.confirm import NonlinearCheck, check_nonlinear, tuning_with_check
 from recoilctl.validate.evaluate import Judging
 from recoilctl.validate.scenario import Scenario
+from recoilctl.validate.shot_plan import ShotPlan, shot_plan
 
 TUNING_CHANNELS = {"rig2d": ("F4", "theta"), "planar6dof": ("F5", "theta")}
 """Recoil channel the analogy sweeps, where it is not the planar ``tau -> theta``: the rig's
@@ -46,27 +47,27 @@ def rate_of(study: Study) -> float:
     return study.controller.rate_hz if study.controller else DEFAULT_RATE_HZ
 
 
-def design_spec(study: Study, model: PlantModel, op: OperatingPoint) -> DesignSpec:
-    """The study's ``[controller]`` as a :class:`~recoilctl.design.kind.DesignSpec`."""
-    spec, scenario = study.controller, study.scenario
+def design_spec(study: Study, model: PlantModel, op: OperatingPoint, *,
+                plan: ShotPlan | None = None) -> DesignSpec:
+    """The study's ``[controller]`` as a :class:`~recoilctl.design.kind.DesignSpec`, told the
+    shots of ``plan`` (default: the study's scenario's, :func:`shot_plan`)."""
+    spec = study.controller
     if spec is None:
         raise StudyError("controller: missing section [controller]")
+    if plan is None:
+        plan = shot_plan(build_scenario(study, model, op))
     return DesignSpec(model=model, op=op, rate_hz=spec.rate_hz, gains=spec.gains,
                       options=spec.options, saturate=spec.saturate,
                       anti_windup=spec.anti_windup, preset=spec.preset,
-                      setpoint=scenario.reference,
-                      shots=tuple(t + scenario.trigger_latency for t in scenario.shots),
-                      jitter=scenario.trigger_jitter,
+                      setpoint=study.scenario.reference, shots=plan.due, jitter=plan.jitter,
                       pulse=study.launcher.pulse if study.launcher else None,
                       recoil_input=kick(study, model))
 
 
 def build_controller(study: Study, model: PlantModel, op: OperatingPoint, *,
-                     timing: tuple[tuple[float, ...], float] | None = None
-                     ) -> Controller | None:
+                     plan: ShotPlan | None = None) -> Controller | None:
     """The study's controller around ``op`` (``None`` when the study has none), told the
-    study's shots, or ``timing``'s ``(shots [s], jitter [s])`` (a scenario's, as the main job
-    flies it).
+    shots of ``plan`` (default: the study's scenario's).
 
     Raises
     ------
@@ -75,9 +76,10 @@ def build_controller(study: Study, model: PlantModel, op: OperatingPoint, *,
     """
     if study.controller is None:
         return None
-    spec = design_spec(study, model, op)
-    if timing is not None:
-        spec = dataclasses.replace(spec, shots=tuple(timing[0]), jitter=timing[1])
+    return _built(study, design_spec(study, model, op, plan=plan))
+
+
+def _built(study: Study, spec: DesignSpec) -> Controller:
     try:
         return registry.kind(study.controller.kind).build(spec)
     except ControllerError as err:
@@ -126,8 +128,10 @@ def design_candidates(study: Study, model: PlantModel, op: OperatingPoint, *,
     """
     designs: dict[str, DesignFactory] = {}
     if study.controller is not None:
+        # A factory is told what is due, not the plan it was derived from.
         designs[f"study-{study.controller.kind}"] = (
-            lambda shots, jitter: build_controller(study, model, op, timing=(shots, jitter)))
+            lambda due, jitter: _built(study, dataclasses.replace(
+                design_spec(study, model, op), shots=due, jitter=jitter)))
     base = CandidateBase(model=model, op=op, rate_hz=rate_of(study),
                          pulse=study.launcher.pulse if study.launcher else None,
                          recoil_input=kick(study, model), tuned=tuned)

@@ -43,18 +43,20 @@ from recoilctl.ocp.trim import OperatingPoint, TrimError, operating_point, trim_
 from recoilctl.spreads import default_spreads
 from recoilctl.study import Study, StudyError
 from recoilctl.validate.batch import BatchError, World, simulate_batch
-from recoilctl.validate.evaluate import Judging, judge
+from recoilctl.validate.evaluate import Evaluation, Judging, judge
+from recoilctl.validate.requirements import Requirements, flight_figures, sample_check
 from recoilctl.validate.scenario import Scenario
+from recoilctl.validate.shot_plan import ShotPlan, shot_plan
+from recoilctl.validate.statistics import probability, statistics
 
 BATCH = 50
 """Samples per task: large enough to amortise a task's setup, small enough to share out."""
-EXIT_TOL_DEG = 0.05
+EXIT_TOL_DEG = Requirements().exit_tol_deg
 """Exit error :func:`summary`'s ``p_exit_within_tol`` counts as a hit by default [deg]; the
-verbs pass the study's ``requirements.exit_tol_deg``."""
+verbs pass the study's ``[requirements]``."""
 METRICS = ("exit_error_deg", "peak_deviation_deg", "recovery_time_s", "recovery_time_inner_s",
            "peak_position_excursion_m", "final_position_excursion_m", "saturation_time_s")
 """The metrics a campaign summarises (``metrics.json``'s names); control effort too."""
-QUANTILES = {"p05": 5, "p50": 50, "p95": 95}
 
 
 @dataclass(frozen=True)
@@ -114,23 +116,22 @@ def distributions_of(study: Study) -> dict[str, Distribution]:
     return out
 
 
-def planned_timing(study: Study, scenario: Scenario) -> tuple[tuple[float, ...], float]:
-    """When a campaign's designs plan each pulse: ``(shots, jitter)`` for their factories.
+def planned_timing(study: Study, scenario: Scenario) -> ShotPlan:
+    """When a campaign's designs plan each pulse.
 
     The flight controller knows the trigger's spread, not the shot's delay: the designs plan
-    each shot at its commanded time plus the least latency the campaign draws, with a jitter
-    over the rest of the latency's span (:meth:`Distribution.span
-    <recoilctl.distributions.Distribution.span>`) plus the largest jitter it draws. Without
-    spreads of either, the study's own latency and jitter.
+    ``scenario``'s shots against the spans (:meth:`Distribution.span
+    <recoilctl.distributions.Distribution.span>`) of the latency and jitter the campaign
+    draws (:meth:`~recoilctl.validate.shot_plan.ShotPlan.spread`). Without spreads of either,
+    the study's own latency and jitter.
     """
     spreads = distributions_of(study)
-    latency, jitter = scenario.trigger_latency, scenario.trigger_jitter
-    lo, hi = (spreads["scenario.trigger_latency"].span(latency)
-              if "scenario.trigger_latency" in spreads else (latency, latency))
-    top = (spreads["scenario.trigger_jitter"].span(jitter)[1]
-           if "scenario.trigger_jitter" in spreads else jitter)
-    lo = max(lo, 0.0)
-    return tuple(t + lo for t in scenario.shots), max(hi - lo, 0.0) + max(top, 0.0)
+    nominal = shot_plan(scenario)
+    latency = (spreads["scenario.trigger_latency"].span(nominal.latency)
+               if "scenario.trigger_latency" in spreads else (nominal.latency, nominal.latency))
+    jitter = (spreads["scenario.trigger_jitter"].span(nominal.jitter)[1]
+              if "scenario.trigger_jitter" in spreads else nominal.jitter)
+    return nominal.spread(latency=latency, jitter=jitter)
 
 
 def _nominal(study: Study, scenario: Scenario, key: str) -> float:
@@ -170,8 +171,8 @@ def plan(study: Study, *, designs: Sequence[str] | None = None) -> Plan:
     scenario = _scenario(study, model, op)
     candidates = select(design_candidates(study, model, op, tuned=None), tuple(designs)
                         if designs else None)
-    due, jitter = planned_timing(study, scenario)
-    return plan_of(study, {name: factory(due, jitter).gain_table()
+    timing = planned_timing(study, scenario)
+    return plan_of(study, {name: timing.build(factory).gain_table()
                            for name, factory in candidates.items()}, op=op, scenario=scenario)
 
 
@@ -303,12 +304,18 @@ def run_task(plan: Plan, design: str, samples: Sequence[int]) -> list[dict[str, 
         for (w, _), traj in zip(ok, trajectories):
             if traj is None:
                 continue
-            ev = judge(traj, trim_u=plan.op.u, judging=plan.judging,
-                       launcher_direction=plan.direction)
-            head = ev.metrics().headline()
-            head.pop("controller")
-            records[w[0]]["metrics"] = head
+            records[w[0]]["metrics"] = sample_metrics(judge(
+                traj, trim_u=plan.op.u, judging=plan.judging, launcher_direction=plan.direction))
     return [records[i] for i in samples]
+
+
+def sample_metrics(ev: Evaluation) -> dict[str, Any]:
+    """A flown sample's ``metrics``: the headline figures without the controller's counters,
+    and what the requirements judge beside them (station excursion [m], tilt [deg],
+    :func:`~recoilctl.validate.requirements.flight_figures`) over whatever the scenario flew."""
+    head = ev.metrics().headline()
+    head.pop("controller")
+    return {**head, **flight_figures(ev.trajectory)}
 
 
 def _one_by_one(model: Any, controller: Any, worlds: Sequence[World], samples: Sequence[int],
@@ -462,33 +469,31 @@ def run(plan: Plan, path: Path, *, samples: int, pool: Executor, resume: bool = 
     return _ordered(plan, done, samples)
 
 
-def _statistics(values: list[float]) -> dict[str, float] | None:
-    if not values:
-        return None
-    v = np.asarray(values, dtype=float)
-    out = {"mean": float(v.mean()), "std": float(v.std()),
-           **{k: float(np.percentile(v, q)) for k, q in QUANTILES.items()},
-           "max": float(v.max()), "n": len(v)}
-    return out
-
-
 def summary(records: Sequence[dict[str, Any]], *, designs: Sequence[str],
-            exit_tol_deg: float = EXIT_TOL_DEG) -> dict[str, Any]:
-    """Per design each metric's ``mean, std, p05, p50, p95, max`` (and ``n``, the samples
-    that have it: an unrecovered sample has no recovery time), ``p_exit_within_tol`` (over the
-    samples flown) and ``failed`` (samples that could not be flown)."""
+            requirements: Requirements = Requirements()) -> dict[str, Any]:
+    """Per design each metric's ``mean, std, p05, p50, p95, max`` and ``n`` (the samples that
+    have it: an unrecovered sample has no recovery time), ``p_exit_within_tol`` (exit error at
+    most ``requirements.exit_tol_deg``), ``p_meets_tolerances`` (every one of
+    ``requirements``, :func:`~recoilctl.validate.requirements.sample_check`), ``unstable``
+    and ``failed`` (samples that could not be flown).
+
+    Every statistic is over the samples drawn, a sample without a value counting as worse
+    than any (:mod:`recoilctl.validate.statistics`): an unflown sample is a miss.
+    """
     out: dict[str, Any] = {}
     for name in designs:
-        mine = [r for r in records if r["design"] == name]
-        flown = [r["metrics"] for r in mine if "metrics" in r]
+        mine = [r.get("metrics") for r in records if r["design"] == name]
+        flown = [m for m in mine if m is not None]
         effort = [k for k in (flown[0] if flown else {}) if k.startswith("control_effort_")]
-        stats = {m: _statistics([f[m] for f in flown if f.get(m) is not None])
+        stats = {m: statistics([None if f is None else f.get(m) for f in mine])
                  for m in METRICS + tuple(effort)}
-        hits = [f["exit_error_deg"] is not None and f["exit_error_deg"] <= exit_tol_deg
-                for f in flown]
-        out[name] = {"summary": stats,
-                     "p_exit_within_tol": float(np.mean(hits)) if hits else None,
-                     "exit_tol_deg": exit_tol_deg,
+        tol = requirements.exit_tol_deg
+        hits = [f is not None and f["exit_error_deg"] is not None and f["exit_error_deg"] <= tol
+                for f in mine]
+        out[name] = {"summary": stats, "p_exit_within_tol": probability(hits),
+                     "p_meets_tolerances": probability(
+                         f is not None and sample_check(requirements, f).meets for f in mine),
+                     "exit_tol_deg": tol,
                      "unstable": sum(f["status"] != "ok" for f in flown),
                      "failed": len(mine) - len(flown)}
     return out

@@ -104,7 +104,7 @@ def fly(study: Study, out: Path, *, samples: int | None = None,
               "workers": used,
               "distributions": {k: d.describe() for k, d in sorted(plan.distributions.items())},
               "designs": campaign.summary(records, designs=list(plan.designs),
-                                          exit_tol_deg=study.requirements.exit_tol_deg),
+                                          requirements=study.requirements),
               "failures": campaign.failures(records), "seconds": seconds,
               "samples_per_s": flown / seconds if seconds and flown else None}
     write_atomic(out / SUMMARY, json.dumps(report, indent=1, allow_nan=False))

@@ -34,12 +34,12 @@ def pareto_front(objectives: Sequence[Sequence[float | None]]) -> list[int]:
     ValueError
         For rows of different lengths, or a NaN.
     """
-    table = np.array([[np.inf if v is None else float(v) for v in row] for row in objectives],
-                     dtype=float)
-    if table.size == 0:
+    rows = [[np.inf if v is None else float(v) for v in row] for row in objectives]
+    if not rows:
         return []
-    if table.ndim != 2:
+    if len({len(row) for row in rows}) > 1:
         raise ValueError("every row needs one value per objective")
+    table = np.array(rows, dtype=float)
     if np.isnan(table).any():
         raise ValueError("an objective is NaN (give None for a missing value)")
     front = []

@@ -39,6 +39,7 @@ from recoilctl.validate.firing import FiringInterval, FiringSearch
 from recoilctl.validate.limit_firing import limit_firing_interval
 from recoilctl.validate.run import JITTERS_MS, DesignResult, RunScenarios, validate_beside
 from recoilctl.validate.scenario import Scenario
+from recoilctl.validate.shot_plan import ShotPlan, shot_plan
 from recoilctl.validate.verdict import Verdict, verdict
 from recoilctl.version import __version__
 
@@ -243,6 +244,16 @@ def run_scenarios(study: Study, model: PlantModel, op: OperatingPoint, *, quick:
                         firing=QUICK["firing"] if quick else FIRING)
 
 
+def recorded_plan(study: Study, model: PlantModel, op: OperatingPoint) -> ShotPlan:
+    """The shots the designs the main job records (their ``gains/``, ``code/`` and
+    ``autopilot/`` files) are built for: its single shot's (:func:`run_scenarios`), so that
+    ``export`` and ``codegen`` write what a run writes. A study without shots, which the main
+    job refuses, plans none."""
+    if not study.scenario.shots:
+        return shot_plan(build_scenario(study, model, op))
+    return shot_plan(run_scenarios(study, model, op).single)
+
+
 def physical_limit_of(study: Study, model: PlantModel, op: OperatingPoint,
                       scenario: Scenario, *, quick: bool = False) -> LimitResult:
     """The OCP yardstick on ``scenario``'s shot and, unless ``quick`` (:data:`QUICK`), its
@@ -368,12 +379,11 @@ def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = 
             if campaign:
                 stage(f"campaign of {campaign} samples")
                 timing = planned_timing(study, build_scenario(study, model, op))
-                single = scenarios.single
-                validated = (tuple(t + single.trigger_latency for t in single.shots),
-                             single.trigger_jitter)
+                recorded = shot_plan(scenarios.single)
                 # A design planned as it was validated is not built again.
+                same = (timing.due, timing.jitter) == (recorded.due, recorded.jitter)
                 planned = {n: None if d.gain_table is None else d.gain_table
-                           if timing == validated else candidates[n](*timing).gain_table()
+                           if same else timing.build(candidates[n]).gain_table()
                            for n, d in results.items()}
                 with (pool or (lambda: nullcontext((SerialExecutor(), 1))))() as (where, _):
                     robust = assess(study, planned, samples=campaign, pool=where,

@@ -3,12 +3,15 @@
 
 Every design is built on the nominal study as the main job validated it, its shots' timing
 planned against the campaign's latency spread (:func:`recoilctl.campaign.planned_timing`);
-what varies is the world (:mod:`recoilctl.campaign`). A sample *meets the tolerances* when
-the design held (``status == "ok"``), the exit error is at most the study's
-``requirements.exit_tol_deg`` and the attitude recovered within the study's ``[judging]``
-tolerances by the end of the run. The robust verdict names the design with the highest
-probability of meeting them (over every sample drawn: one that could not be flown is a miss),
-ties going to the smaller 95th-percentile peak deviation.
+what varies is the world (:mod:`recoilctl.campaign`), and each world flies the study's own
+scenario (its shots, not the main job's burst). A sample *meets the tolerances* when it meets
+the study's ``[requirements]`` as the nominal verdict judges a burst
+(:func:`recoilctl.validate.requirements.sample_check`): the design held, every exit error
+within ``exit_tol_deg``, within ``station_m`` of the station and ``max_tilt_deg`` of level
+over the run, and the attitude recovered by its end. The robust verdict names the design with
+the highest probability of meeting them (over every sample drawn: one that could not be flown
+is a miss, :mod:`recoilctl.validate.statistics`), ties going to the smaller 95th-percentile
+peak deviation.
 """
 
 from __future__ import annotations
@@ -23,19 +26,14 @@ from recoilctl.design.gains import ExportError, GainTable
 from recoilctl.design.rebuild import rebuild
 from recoilctl.executors import SerialExecutor
 from recoilctl.study import Study
+from recoilctl.validate.requirements import Requirements
+from recoilctl.validate.scenario import Scenario
 
 DISTRIBUTED = ("exit_error_deg", "peak_deviation_deg", "peak_position_excursion_m",
                "recovery_time_s")
 """The metrics whose distributions the report draws (``metrics.json`` names)."""
 WORST = 10
 """Samples listed per design, the largest peak deviations first."""
-
-
-def meets(metrics: Mapping[str, Any], exit_tol_deg: float = campaign.EXIT_TOL_DEG) -> bool:
-    """Whether a flown sample meets the tolerances (module docstring)."""
-    exit_error = metrics.get("exit_error_deg")
-    return (metrics.get("status") == "ok" and bool(metrics.get("recovered"))
-            and exit_error is not None and exit_error <= exit_tol_deg)
 
 
 @dataclass(frozen=True)
@@ -49,11 +47,11 @@ class Robustness:
     distributions : Mapping[str, str]
         What each sample draws, by study key, as the study writes it.
     designs : Mapping[str, dict]
-        Per design the campaign summary (:func:`recoilctl.campaign.summary`) and
-        ``p_meets_tolerances``.
+        Per design the campaign summary (:func:`recoilctl.campaign.summary`), its
+        ``p_meets_tolerances`` among it.
     values : Mapping[str, Mapping[str, list]]
-        Per design each of :data:`DISTRIBUTED` over the flown samples (None where a sample has
-        none, e.g. no recovery).
+        Per design each of :data:`DISTRIBUTED` over the samples drawn (None where a sample has
+        none: not flown, or e.g. no recovery).
     worst : Mapping[str, list]
         Per design the :data:`WORST` samples with the largest peak deviation: index, draw and
         metrics.
@@ -61,6 +59,8 @@ class Robustness:
         Designs not flown and why (no gain table, or one that does not rebuild).
     failures : list of dict
         Samples that could not be flown, with their draw and the error.
+    scenario : str
+        What each world flies, in words (:func:`flown_scenario`).
     best : str or None
         The robust verdict's design.
     text : str
@@ -77,6 +77,7 @@ class Robustness:
     worst: Mapping[str, list[dict[str, Any]]] = field(repr=False)
     skipped: Mapping[str, str]
     failures: list[dict[str, Any]]
+    scenario: str
     best: str | None
     text: str
     seconds: float
@@ -87,7 +88,7 @@ class Robustness:
                 "distributions": dict(self.distributions), "designs": dict(self.designs),
                 "values": {k: dict(v) for k, v in self.values.items()},
                 "worst": dict(self.worst), "skipped": dict(self.skipped),
-                "failures": self.failures,
+                "failures": self.failures, "scenario": self.scenario,
                 "verdict": {"best": self.best, "text": self.text}, "seconds": self.seconds}
 
 
@@ -137,41 +138,56 @@ def assess(study: Study, tables: Mapping[str, GainTable | None], *, samples: int
     plan = campaign.plan_of(study, ok, op=plan.op, scenario=plan.scenario)
     records = campaign.fly(plan, samples=samples, pool=pool or SerialExecutor(),
                            progress=progress)
-    tol = study.requirements.exit_tol_deg
-    summary = campaign.summary(records, designs=list(ok), exit_tol_deg=tol)
+    summary = campaign.summary(records, designs=list(ok), requirements=study.requirements)
     values: dict[str, dict[str, list[float | None]]] = {}
     for name in ok:
-        flown = [r["metrics"] for r in records if r["design"] == name and "metrics" in r]
-        # Over every sample drawn: a sample that could not be flown is a miss.
-        summary[name]["p_meets_tolerances"] = sum(meets(f, tol) for f in flown) / samples
-        values[name] = {m: [f.get(m) for f in flown] for m in DISTRIBUTED}
-    best, text = _verdict(summary, samples)
+        drawn = [r.get("metrics") or {} for r in records if r["design"] == name]
+        values[name] = {m: [f.get(m) for f in drawn] for m in DISTRIBUTED}
+    best, text = _verdict(summary, samples, study.requirements, plan.scenario)
     return Robustness(
         samples=samples, seed=study.campaign.seed,
         distributions={k: d.describe() for k, d in sorted(plan.distributions.items())},
         designs=summary, values=values,
         worst={name: [{"sample": r["sample"], "draw": r["draw"], "metrics": r["metrics"]}
                       for r in campaign.worst(records, name, count=WORST)] for name in ok},
-        skipped=skipped, failures=campaign.failures(records), best=best, text=text,
-        seconds=clock() - begin)
+        skipped=skipped, failures=campaign.failures(records),
+        scenario=flown_scenario(plan.scenario), best=best, text=text, seconds=clock() - begin)
 
 
-def _verdict(summary: Mapping[str, dict[str, Any]], samples: int) -> tuple[str | None, str]:
+def flown_scenario(scenario: Scenario) -> str:
+    """What each world of the campaign flies, in words (the report names it beside each
+    figure)."""
+    shots = ", ".join(f"{t:g}" for t in scenario.shots)
+    fired = (f"{len(scenario.shots)} shot{'s' if len(scenario.shots) != 1 else ''} at "
+             f"{shots} s" if scenario.shots else "no shot")
+    return f"the study's scenario: {fired}, {scenario.t_end:g} s of flight"
+
+
+def _verdict(summary: Mapping[str, dict[str, Any]], samples: int, requirements: Requirements,
+             scenario: Scenario) -> tuple[str | None, str]:
     rated = {n: s for n, s in summary.items() if s["failed"] < samples}
     if not rated:
         return None, "No design was flown in the campaign."
 
     def p95(name: str) -> float:
-        peak = rated[name]["summary"].get("peak_deviation_deg")
-        return peak["p95"] if peak else float("inf")
+        peak = rated[name]["summary"].get("peak_deviation_deg") or {}
+        return float("inf") if peak.get("p95") is None else peak["p95"]
 
     # Counts of samples that met them, not their ratio, so that equal counts tie exactly.
     best = min(rated, key=lambda n: (-round(rated[n]["p_meets_tolerances"] * samples), p95(n)))
     s = rated[best]
     exit_stats = s["summary"].get("exit_error_deg") or {}
-    text = (f"{best} meets the tolerances (exit error at most {s['exit_tol_deg']:g} deg, "
-            f"attitude recovered) in {100 * s['p_meets_tolerances']:.1f} % of {samples} "
-            f"sampled worlds; 95th percentiles: exit error "
-            f"{exit_stats.get('p95', float('nan')):.3f} deg, peak deviation {p95(best):.2f} "
-            "deg.")
+    r = requirements
+    text = (f"{best} meets the requirements (exit error at most {r.exit_tol_deg:g} deg, within "
+            f"{r.station_m:g} m of the station, tilt at most {r.max_tilt_deg:g} deg, attitude "
+            f"recovered) in {100 * s['p_meets_tolerances']:.1f} % of {samples} sampled worlds "
+            f"of {flown_scenario(scenario)}; 95th percentiles: exit error "
+            f"{_degrees(exit_stats.get('p95'), 3)}, peak deviation {_degrees(p95(best), 2)}.")
     return best, text
+
+
+def _degrees(value: float | None, digits: int) -> str:
+    # A quantile that reaches a world without a value is missing (recoilctl.validate.statistics).
+    if value is None or value == float("inf"):
+        return "missing (it reaches a world without one)"
+    return f"{value:.{digits}f} deg"

@@ -13,9 +13,10 @@ points differ by their design, not by their luck.
 A point's status is ``ok``; ``unstable`` (its nominal flight diverged); ``failed`` (its design
 could not be built or it could not be flown, the error kept); or ``invalid`` (its study is
 invalid). Its objectives, all minimised, are :data:`OBJECTIVES`, in a campaign each one's
-empirical 95 % quantile over the samples flown (:func:`quantiles`); a missing value (no
-recovery, no shot before diverging) counts as the worst. The Pareto front is taken over the
-points that flew (``ok``).
+95 % quantile in the campaign's summary (:func:`recoilctl.campaign.summary`, over the samples
+drawn: a sample without a value -- not flown, no recovery, no shot before diverging -- counts
+as the worst, :mod:`recoilctl.validate.statistics`). The Pareto front is taken over the points
+that flew (``ok``).
 """
 
 from __future__ import annotations
@@ -27,8 +28,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-import numpy as np
-
 from recoilctl import campaign
 from recoilctl.executors import finished_tasks
 from recoilctl.pareto import pareto_front
@@ -39,8 +38,6 @@ OBJECTIVES = ("exit_error_deg", "peak_deviation_deg", "peak_position_excursion_m
               "recovery_time_s")
 """Pointing error at projectile exit [deg], peak tilt from the aim [deg], peak station
 excursion [m], recovery time [s] (``metrics.json``'s names)."""
-QUANTILE = 0.95
-"""The quantile a campaign point is judged by."""
 STATUSES = ("ok", "unstable", "failed", "invalid")
 MAX_CHUNK = 8
 """Most nominal points in one task: few enough to share the points out between workers."""
@@ -77,31 +74,17 @@ class Judged:
 
 def columns(samples: int) -> tuple[str, ...]:
     """The metric columns of a sweep's table: nominal, each metric; in a campaign each
-    metric's median and 95 % quantile, the hit rate at exit and the unstable and failed
-    samples."""
+    metric's median and 95 % quantile, the hit rate at exit, the probability of meeting the
+    study's requirements and the unstable and failed samples."""
     if not samples:
         return campaign.METRICS
     return tuple(f"{m}_{q}" for m in campaign.METRICS for q in ("p50", "p95")) + (
-        "p_exit_within_tol", "unstable", "failed")
+        "p_exit_within_tol", "p_meets_tolerances", "unstable", "failed")
 
 
 def objective_columns(samples: int) -> tuple[str, ...]:
     """The columns the Pareto front minimises."""
     return OBJECTIVES if not samples else tuple(f"{m}_p95" for m in OBJECTIVES)
-
-
-def quantiles(values: Sequence[float | None]) -> dict[str, float | None]:
-    """Median and 95 % quantile of ``values``, a None (missing) counting as ``+inf``.
-
-    Empirical quantiles without interpolation (the smallest value whose empirical cumulative
-    frequency reaches the level), so that a missing value is never averaged with a number;
-    an infinite quantile is None.
-    """
-    if not values:
-        return {"p50": None, "p95": None}
-    v = np.array([np.inf if x is None else float(x) for x in values])
-    p50, p95 = np.quantile(v, [0.5, QUANTILE], method="inverted_cdf")
-    return {k: float(q) if math.isfinite(q) else None for k, q in (("p50", p50), ("p95", p95))}
 
 
 def point_study(path: str | Path | None, overrides: Sequence[str], point: Point) -> Study:
@@ -162,13 +145,11 @@ def judge_point(path: str | Path | None, overrides: Sequence[str], point: Point,
         (m,) = flown
         return Judged(point.index, "ok" if m["status"] == "ok" else "unstable", name,
                       {c: m.get(c) for c in campaign.METRICS})
-    summary = campaign.summary(records, designs=[name],
-                               exit_tol_deg=study.requirements.exit_tol_deg)[name]
-    metrics: dict[str, Any] = {}
-    for metric in campaign.METRICS:
-        for key, value in quantiles([m.get(metric) for m in flown]).items():
-            metrics[f"{metric}_{key}"] = value
-    metrics.update({k: summary[k] for k in ("p_exit_within_tol", "unstable", "failed")})
+    summary = campaign.summary(records, designs=[name], requirements=study.requirements)[name]
+    metrics: dict[str, Any] = {f"{metric}_{key}": (summary["summary"][metric] or {}).get(key)
+                               for metric in campaign.METRICS for key in ("p50", "p95")}
+    metrics.update({k: summary[k] for k in ("p_exit_within_tol", "p_meets_tolerances",
+                                             "unstable", "failed")})
     return Judged(point.index, "ok", name, metrics)
 
 

@@ -17,6 +17,7 @@ from recoilctl.design.stability import require_stable
 from recoilctl.linearize.analysis import analyse
 from recoilctl.linearize.linear_model import linearize
 from recoilctl.ocp.trim import operating_point
+from recoilctl.pipeline import recorded_plan
 from recoilctl.study import Study, StudyError
 from recoilctl.validate.evaluate import evaluate
 
@@ -77,9 +78,11 @@ def design_report(study: Study) -> dict[str, Any]:
 
 
 def codegen_report(study: Study, out: Path, precision: str) -> dict[str, Any]:
-    """The study's design as a C99 module written to ``out/<kind>.{h,c}``."""
+    """The study's design as a C99 module written to ``out/<kind>.{h,c}``, built for the
+    shots the main job records its designs for (:func:`recoilctl.pipeline.recorded_plan`)."""
     model = build_plant(study)
-    controller = build_controller(study, model, operating_point(model))
+    op = operating_point(model)
+    controller = build_controller(study, model, op, plan=recorded_plan(study, model, op))
     if controller is None:
         raise StudyError("controller: missing section [controller] (or give --method)")
     code = generate_code(controller, model, name=controller.kind,

@@ -40,17 +40,23 @@ def robustness_blocks(results: Mapping[str, Any]) -> list[Block]:
         return []
     samples, designs = robust["samples"], robust["designs"]
     nominal = (results.get("verdict") or {}).get("best")
+    flown = robust.get("scenario") or "the study's scenario"
     blocks: list[Block] = [
         Heading(2, f"Robustness: {samples} sampled worlds per design"),
         Paragraph(f"Robust verdict: {robust['verdict']['text']} (Nominal verdict: "
-                  f"{nominal or MISSING}.)", verdict=True),
+                  f"{nominal or MISSING}, on the main job's burst.)", verdict=True),
         Paragraph("Every design is built on the nominal study, each shot planned against the "
                   "trigger latency's spread (not its drawn value); each sample draws the true "
                   "plant, launcher, trigger timing and sensor noise "
-                  f"(seed {robust['seed']}); the controllers see the angles through the "
-                  "flight controller's attitude estimator. A sample meets the tolerances "
-                  "when the design held, the exit error is within the tolerance and the "
-                  "attitude recovered within the run. Campaign wall time "
+                  f"(seed {robust['seed']}) and flies {flown}; the controllers see the angles "
+                  "through the flight controller's attitude estimator. A sample meets the "
+                  "tolerances when it meets the study's requirements as the nominal verdict "
+                  "judges a burst: the design held, the exit error within the tolerance, the "
+                  "vehicle within the station distance and the tilt bound over the flight, "
+                  "and the attitude recovered by its end. Every figure is over the samples "
+                  "drawn: one that could not be flown is a miss, and a sample without a "
+                  "value (not flown, not recovered) ranks above every value, so that a "
+                  f"quantile that reaches one is {MISSING}. Campaign wall time "
                   f"{robust['seconds']:.1f} s."),
         table("What each sample draws (study key: distribution)", ("key", "distribution"),
               sorted(robust["distributions"].items())),
@@ -65,11 +71,11 @@ def robustness_blocks(results: Mapping[str, Any]) -> list[Block]:
         for metric, _ in COLUMNS:
             row += [_quantile(s, metric, "p50"), _quantile(s, metric, "p95")]
         rows.append(row)
-    blocks.append(table(f"Campaign, every design ({samples} samples; recovery quantiles over "
-                        "the samples that recovered)", header, rows, table_id="robustness"))
+    blocks.append(table(f"Campaign, every design ({samples} samples of {flown})", header,
+                        rows, table_id="robustness"))
     if robust.get("values"):
-        blocks.append(Figure("robustness", "Cumulative distributions over the sampled "
-                             "worlds, one line per design"))
+        blocks.append(Figure("robustness", f"Cumulative distributions over the sampled "
+                             f"worlds of {flown}, one line per design"))
     skipped = robust.get("skipped") or {}
     if skipped:
         blocks.append(Paragraph("Not flown in the campaign: " + "; ".join(

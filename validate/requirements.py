@@ -12,12 +12,18 @@ A burst *meets the requirements* when
 
 Between shots the vehicle may tilt (within the bound) to brake the recoil's momentum: only the
 barrel's pointing at each exit decides a hit.
+
+The same judgement holds any flight to the requirements, whatever its scenario flew (a single
+shot too has a station excursion and a tilt): the main job's burst (:func:`check`), and each
+world of a campaign or a sweep from the figures its record keeps (:func:`sample_check`, on
+:func:`flight_figures` beside the headline metrics).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 from recoilctl.validate.metrics import ShotMetrics
 from recoilctl.validate.station import max_tilt_deg, station_excursion_m
@@ -131,3 +137,30 @@ def judged(requirements: Requirements, *, exit_error_deg: float | None,
         misses.append(f"does not settle within {r.recovery_tol_deg:g} deg after the last shot")
     return BurstCheck(exit_error_deg=exit_error_deg, station_excursion_m=station_excursion_m,
                       max_tilt_deg=max_tilt_deg, recovered=recovered, misses=tuple(misses))
+
+
+def flight_figures(traj: Trajectory) -> dict[str, float]:
+    """What :func:`sample_check` needs of a flight beside its headline metrics:
+    ``peak_station_excursion_m`` [m] and ``max_tilt_deg`` [deg] (``metrics.json``'s names)."""
+    return {"peak_station_excursion_m": station_excursion_m(traj),
+            "max_tilt_deg": max_tilt_deg(traj)}
+
+
+def sample_check(requirements: Requirements, metrics: Mapping[str, Any]) -> BurstCheck:
+    """A flown sample held to ``requirements`` (module docstring).
+
+    Parameters
+    ----------
+    requirements : Requirements
+        The bounds.
+    metrics : Mapping[str, Any]
+        The sample's headline metrics (``status``, ``exit_error_deg`` [deg], ``recovered``)
+        with its :func:`flight_figures`; a closed loop that did not hold (``status`` other
+        than ``"ok"``) has no exit to judge, and a figure it lacks counts as beyond its bound.
+    """
+    held = metrics.get("status") == "ok"
+    station, tilt = metrics.get("peak_station_excursion_m"), metrics.get("max_tilt_deg")
+    return judged(requirements, exit_error_deg=metrics.get("exit_error_deg") if held else None,
+                  station_excursion_m=math.inf if station is None else station,
+                  max_tilt_deg=math.inf if tilt is None else tilt,
+                  recovered=bool(metrics.get("recovered")))

@@ -1,13 +1,14 @@
 """The main job's validation stage: every design through the same scenarios, one typed result.
 
-Each design is built, checked for closed-loop stability (designs with a closed-form law), and
-simulated on the nonlinear model through a single shot (at several trigger delays) and a burst,
-which is held to the requirements (:mod:`recoilctl.validate.requirements`: station, tilt, exit
-errors, settling) and gives the aim correction; then its firing interval is searched
-(:mod:`recoilctl.validate.firing`). A design that fails to build, is unstable or fails in
-simulation is recorded with its reason and does not stop the others; a design is ``ok`` only if
-every scenario it is judged on ran. An interrupt (Ctrl-C) is never recorded as a design's
-failure: it stops the job.
+Each design is built for each scenario's shot plan (:mod:`recoilctl.validate.shot_plan`; the
+firing search's bursts too), checked for closed-loop stability (designs with a closed-form
+law), and simulated on the nonlinear model through a single shot (at several trigger delays)
+and a burst, which is held to the requirements (:mod:`recoilctl.validate.requirements`:
+station, tilt, exit errors, settling) and gives the aim correction; then its firing interval
+is searched (:mod:`recoilctl.validate.firing`). A design that fails to build, is unstable or
+fails in simulation is recorded with its reason and does not stop the others; a design is
+``ok`` only if every scenario it is judged on ran. An interrupt (Ctrl-C) is never recorded as
+a design's failure: it stops the job.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from recoilctl.validate.metrics import Summary
 from recoilctl.validate.pattern import BurstStatistics
 from recoilctl.validate.requirements import BurstCheck, Requirements
 from recoilctl.validate.scenario import Scenario
+from recoilctl.validate.shot_plan import shot_plan
 from recoilctl.validate.trajectory import Trajectory
 
 JITTERS_MS = (0.0, 1.0, 2.0, 5.0)
@@ -248,9 +250,8 @@ def evaluate_design(model: PlantModel, op: OperatingPoint, factory: DesignFactor
     """
     kw = dict(trim_u=op.u, judging=judging, launcher_direction=launcher_direction)
 
-    def build(scenario: Scenario) -> Controller:  # told when the shots are due to fire
-        return factory(tuple(t + scenario.trigger_latency for t in scenario.shots),
-                       scenario.trigger_jitter)
+    def build(scenario: Scenario) -> Controller:
+        return shot_plan(scenario).build(factory)
 
     with watching() as interrupted:
         result = DesignResult(kind=None, status="failed")

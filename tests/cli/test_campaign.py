@@ -71,11 +71,12 @@ def test_a_campaigns_designs_plan_the_trigger_latency_it_draws():
     study = load_study(None, SHORT)
     scenario = campaign._scenario(study, *_plant(study))
     # the default latency is uniform on 0 .. 2 ms: shots as commanded, a 2 ms planned jitter
-    assert campaign.planned_timing(study, scenario) == ((0.5,), pytest.approx(0.002))
+    timing = campaign.planned_timing(study, scenario)
+    assert timing.due == (0.5,) and timing.jitter == pytest.approx(0.002)
     fixed = load_study(None, (*SHORT, "scenario.trigger_latency=0.001",
                               "scenario.trigger_jitter=0.0005", "campaign.defaults=false"))
-    due, jitter = campaign.planned_timing(fixed, campaign._scenario(fixed, *_plant(fixed)))
-    assert due == pytest.approx((0.501,)) and jitter == pytest.approx(0.0005)
+    timing = campaign.planned_timing(fixed, campaign._scenario(fixed, *_plant(fixed)))
+    assert timing.due == pytest.approx((0.501,)) and timing.jitter == pytest.approx(0.0005)
 
 
 def _plant(study):
@@ -242,3 +243,70 @@ def test_a_launcher_offset_the_plant_carries_is_spread_about_the_plants_value(tm
     records = campaign.run_task(plan, "lqr", [0, 1, 2, 3])
     assert all("metrics" in r for r in records), [r.get("error") for r in records]
     assert all(0.04 <= r["draw"]["launcher.offset"] <= 0.06 for r in records)
+
+
+def _records(values, *, unflown=(), status=None):
+    """Campaign records of design ``d``, one per sample: each metric's value (None: the sample
+    has none), or an error for the samples in ``unflown``."""
+    count = len(next(iter(values.values())))
+    out = []
+    for i in range(count):
+        record = {"design": "d", "sample": i, "draw": {}}
+        if i in unflown:
+            record["error"] = "TrimError: no equilibrium"
+        else:
+            record["metrics"] = {"status": (status or {}).get(i, "ok"), "recovered": True,
+                                 **{m: v[i] for m, v in values.items()}}
+        out.append(record)
+    return out
+
+
+def _expected(drawn, percent):
+    """numpy's percentile over every sample drawn, a sample without a value standing above
+    every value (None where the interpolation reaches one)."""
+    present = [v for v in drawn if v is not None]
+    padded = [1e300 if v is None else v for v in drawn]
+    q = float(np.percentile(padded, percent))
+    return q if q <= max(present) else None
+
+
+def test_every_statistic_of_a_summary_is_numpys_over_the_samples_drawn():
+    """21 worlds: sample 20 could not be flown, samples 3 and 8 never recovered. Each figure
+    against numpy on the same samples, computed here: a sample without a value counts above
+    every value in the quantiles and the max, as a miss in P(exit within tol), and the mean
+    and std are over the samples that have one."""
+    rng = np.random.default_rng(11)
+    values = {m: list(rng.lognormal(-3.0, 1.0, size=21)) for m in campaign.METRICS}
+    for i in (3, 8):
+        values["recovery_time_s"][i] = None
+    for i in (2, 5, 13):  # within the tolerance: three hits among the flown samples
+        values["exit_error_deg"][i] = 0.01
+    records = _records(values, unflown=(20,))
+    s = campaign.summary(records, designs=["d"])["d"]
+    for metric in campaign.METRICS:
+        drawn = [None if i == 20 else v for i, v in enumerate(values[metric])]
+        present = np.array([v for v in drawn if v is not None])
+        got = s["summary"][metric]
+        assert got["n"] == len(present) == (18 if metric == "recovery_time_s" else 20)
+        assert got["mean"] == pytest.approx(np.mean(present), rel=1e-13)
+        assert got["std"] == pytest.approx(np.std(present), rel=1e-12)
+        assert got["max"] is None  # one world was not flown
+        for key, percent in (("p05", 5), ("p50", 50), ("p95", 95)):
+            expected = _expected(drawn, percent)
+            assert got[key] == (None if expected is None else pytest.approx(expected,
+                                                                            rel=1e-13)), key
+    # The positions: h = 0.95 * 20 = 19 is the largest present of 20, beyond the 18 of them.
+    assert s["summary"]["peak_deviation_deg"]["p95"] == max(values["peak_deviation_deg"][:20])
+    assert s["summary"]["recovery_time_s"]["p95"] is None
+    hits = sum(values["exit_error_deg"][i] <= campaign.EXIT_TOL_DEG for i in range(20))
+    assert hits >= 3 and s["p_exit_within_tol"] == hits / 21
+    assert s["failed"] == 1 and s["unstable"] == 0
+    # Every sample flown and with a value: numpy's own figures.
+    whole = campaign.summary(_records(values), designs=["d"])["d"]["summary"]
+    peak = values["peak_deviation_deg"]
+    assert whole["peak_deviation_deg"] == {
+        "mean": pytest.approx(np.mean(peak), rel=1e-13),
+        "std": pytest.approx(np.std(peak), rel=1e-12),
+        **{k: pytest.approx(np.percentile(peak, q), rel=1e-13)
+           for k, q in (("p05", 5), ("p50", 50), ("p95", 95))},
+        "max": max(peak), "n": 21}

@@ -14,6 +14,7 @@ from recoilctl.report.blocks import Figure, Table
 from recoilctl.report.robustness import robustness_blocks
 from recoilctl.report.robustness_figures import robustness_figure
 from recoilctl.study import load_study
+from recoilctl.validate.requirements import sample_check
 
 SHORT = ("scenario.t_end=1.5", "scenario.shots=[0.5]")
 
@@ -33,7 +34,7 @@ def test_the_campaign_summary_is_what_the_samples_flown_one_by_one_give(assessed
         records = campaign.run_task(plan, name, list(range(6)))
         flown = [r["metrics"] for r in records]
         assert robust.designs[name]["p_meets_tolerances"] == pytest.approx(
-            np.mean([robustness.meets(m) for m in flown]))
+            np.mean([sample_check(study.requirements, m).meets for m in flown]))
         assert robust.values[name]["peak_deviation_deg"] == [m["peak_deviation_deg"]
                                                              for m in flown]
         worst = [w["metrics"]["peak_deviation_deg"] for w in robust.worst[name]]
@@ -45,13 +46,21 @@ def test_the_campaign_summary_is_what_the_samples_flown_one_by_one_give(assessed
     assert json.loads(json.dumps(robust.as_dict(), allow_nan=False))["samples"] == 6
 
 
-def test_meeting_the_tolerances_needs_a_held_design_a_recovery_and_an_exit_on_aim():
-    good = {"status": "ok", "recovered": True, "exit_error_deg": 0.04}
-    assert robustness.meets(good)
-    assert not robustness.meets({**good, "exit_error_deg": 0.06})
-    assert not robustness.meets({**good, "recovered": False})
-    assert not robustness.meets({**good, "status": "diverged"})
-    assert not robustness.meets({**good, "exit_error_deg": None})
+def test_meeting_the_tolerances_needs_a_held_design_a_recovery_an_exit_on_aim_and_station():
+    study = load_study(None, SHORT)
+
+    def meets(metrics):
+        return sample_check(study.requirements, metrics).meets
+
+    good = {"status": "ok", "recovered": True, "exit_error_deg": 0.04,
+            "peak_station_excursion_m": 0.29, "max_tilt_deg": 19.0}
+    assert meets(good)
+    assert not meets({**good, "exit_error_deg": 0.06})
+    assert not meets({**good, "recovered": False})
+    assert not meets({**good, "status": "diverged"})
+    assert not meets({**good, "exit_error_deg": None})
+    assert not meets({**good, "peak_station_excursion_m": 0.31})
+    assert not meets({**good, "max_tilt_deg": 20.5})
 
 
 def test_the_robustness_section_shows_the_verdict_the_distributions_and_the_worst(assessed):

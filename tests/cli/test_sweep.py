@@ -18,8 +18,8 @@ from recoilctl.cli import main
 from recoilctl.design.rebuild import rebuild
 from recoilctl.pareto import pareto_front
 from recoilctl.study import StudyError, load_study
-from recoilctl.sweep import quantiles
-from recoilctl.sweep_space import latin_hypercube, parse_range, parse_values
+from recoilctl.sweep import judge_point
+from recoilctl.sweep_space import Point, latin_hypercube, parse_range, parse_values
 from recoilctl.verbs import simulate_report
 
 SHORT = ("scenario.t_end=1.0", "scenario.shots=[0.5]")
@@ -55,10 +55,50 @@ def test_the_pareto_front_is_the_non_dominated_rows():
         pareto_front([[1.0, float("nan")]])
 
 
-def test_quantiles_count_a_missing_value_as_the_worst():
-    assert quantiles([3.0, 1.0, 2.0]) == {"p50": 2.0, "p95": 3.0}
-    assert quantiles([1.0, None]) == {"p50": 1.0, "p95": None}
-    assert quantiles([float(v) for v in range(1, 101)]) == {"p50": 50.0, "p95": 95.0}
+def test_a_ragged_table_is_refused_and_rows_without_objectives_are_all_on_the_front():
+    with pytest.raises(ValueError, match="one value per objective"):
+        pareto_front([[1.0, 2.0], [1.0]])
+    # With nothing to compare, no row is better than another in some objective.
+    assert pareto_front([[], [], []]) == _front_by_definition([[], [], []]) == [0, 1, 2]
+
+
+def test_a_campaign_point_reports_the_campaigns_own_quantiles(monkeypatch):
+    """The same 30 worlds, one never recovered, one without an exit and one not flown: the
+    sweep's p50 and p95 of every metric are the campaign summary's. The peak deviation's 95 %
+    quantile is numpy's interpolation between the 28th and 29th of the 30 sorted (0.95 * 29 =
+    27.55), the unflown world ranked above every value; the recovery time's reaches a world
+    without one, and is missing."""
+    rng = np.random.default_rng(5)
+    values = {m: rng.lognormal(-2.0, 0.5, size=30).tolist() for m in campaign.METRICS}
+    values["recovery_time_s"][4] = None
+    values["exit_error_deg"][9] = None
+    records = []
+    for i in range(30):
+        record = {"design": "study-pid", "sample": i, "draw": {}}
+        if i == 17:
+            record["error"] = "TrimError: no equilibrium"
+        else:
+            record["metrics"] = {"status": "ok", "recovered": True,
+                                 "peak_station_excursion_m": 0.1, "max_tilt_deg": 5.0,
+                                 **{m: v[i] for m, v in values.items()}}
+        records.append(record)
+    monkeypatch.setattr(campaign, "plan", lambda study, designs: None)
+    monkeypatch.setattr(campaign, "run_task", lambda plan, name, samples: records[
+        samples[0]:samples[-1] + 1])
+    point = judge_point(None, SHORT, Point(index=0, values={}), samples=30)
+    expected = campaign.summary(records, designs=["study-pid"])["study-pid"]["summary"]
+    for metric in campaign.METRICS:
+        for key in ("p50", "p95"):
+            assert point.metrics[f"{metric}_{key}"] == expected[metric][key], (metric, key)
+    peak = sorted(v for i, v in enumerate(values["peak_deviation_deg"]) if i != 17)
+    assert point.metrics["peak_deviation_deg_p95"] == pytest.approx(
+        peak[27] + 0.55 * (peak[28] - peak[27]), rel=1e-12)
+    assert point.metrics["peak_deviation_deg_p95"] == pytest.approx(
+        np.percentile(peak + [1e300], 95), rel=1e-12)
+    assert point.metrics["recovery_time_s_p95"] is None
+    assert point.metrics["recovery_time_s_p50"] == pytest.approx(np.percentile(
+        [v for i, v in enumerate(values["recovery_time_s"]) if i not in (4, 17)]
+        + [1e300, 1e300], 50), rel=1e-12)
 
 
 def test_a_grid_flies_each_study_as_it_flies_alone(tmp_path, capsys):
@@ -177,7 +217,8 @@ def test_points_that_cannot_fly_are_recorded_and_a_campaign_judges_the_rest(tmp_
     assert "R" in report["points"][2]["error"] and report["points"][2]["design"] == "study-lqr"
     assert report["pareto"] == [0]
     # The flown point against its study's campaign flown directly: with three samples the
-    # median is the middle one, the 95 % quantile the largest.
+    # median is the middle one, the 95 % quantile 90 % of the way from it to the largest
+    # (h = 0.95 * 2 = 1.9).
     study = load_study(None, SHORT + ("controller.kind=lqr",
                                       "controller.weights={R={F1=0.25,F2=0.25}}"))
     records = campaign.run_task(campaign.plan(study, designs=["study-lqr"]), "study-lqr",
@@ -185,7 +226,8 @@ def test_points_that_cannot_fly_are_recorded_and_a_campaign_judges_the_rest(tmp_
     peaks = sorted(r["metrics"]["peak_deviation_deg"] for r in records)
     metrics = report["points"][0]["metrics"]
     assert metrics["peak_deviation_deg_p50"] == peaks[1]
-    assert metrics["peak_deviation_deg_p95"] == peaks[2]
+    assert metrics["peak_deviation_deg_p95"] == pytest.approx(
+        peaks[1] + 0.9 * (peaks[2] - peaks[1]), rel=1e-12)
     assert metrics["p_exit_within_tol"] == np.mean(
         [r["metrics"]["exit_error_deg"] <= campaign.EXIT_TOL_DEG for r in records])
     assert report["objectives"] == [f"{m}_p95" for m in ("exit_error_deg", "peak_deviation_deg",

@@ -1,5 +1,6 @@
 """Physical-limit OCP against closed forms: minimum-effort double integrator, exact impulse,
-bang-bang pitch optima with ideal rotors, and the nonlinear simulator's replay."""
+bang-bang pitch optima with ideal rotors (one shot, and the firing search's shortest interval
+between two), the aim/position trade, and the nonlinear simulator's replay."""
 
 import json
 from dataclasses import dataclass
@@ -10,7 +11,7 @@ import pytest
 
 from recoilctl.ocp import planar3dof
 from recoilctl.ocp.launcher import preset
-from recoilctl.ocp.limit import pareto_aim_vs_position, physical_limit, shortest_interval
+from recoilctl.ocp.limit import physical_limit
 from recoilctl.validate.replay import OpenLoopReplay, replay
 from recoilctl.ocp.model import assemble, parameter_symbols
 from recoilctl.ocp.mount import recoil_input
@@ -19,7 +20,10 @@ from recoilctl.ocp.recoil import pulse_from_samples
 from recoilctl.ocp.signals import Signal
 from recoilctl.ocp.transcription import TranscriptionSettings, multiple_shooting, shooting_grid
 from recoilctl.ocp.trim import operating_point
+from recoilctl.pareto import pareto_front
+from recoilctl.validate.firing import FiringSearch, firing_interval
 from recoilctl.validate.metrics import shot_metrics
+from recoilctl.validate.requirements import BurstCheck
 
 RATE_HZ = 250.0
 OFFSET = 0.05
@@ -174,43 +178,88 @@ def test_ideal_rotor_feedback_only_limit_is_one_sample_of_free_spin_then_braking
     np.testing.assert_allclose(sol.u[frozen], np.tile(op.u, (26, 1)), atol=1e-9)
 
 
-def test_shortest_interval_meets_the_bang_bang_bound(ideal):
+def _pointing_burst(model, op, b, *, band_deg):
+    """``fly(interval)`` for the firing search: two shots that far apart, judged by whether the
+    physical limit holds the peak deviation over both windows within ``band_deg``."""
+    t1 = 0.1
+
+    def fly(interval):
+        sol = physical_limit(model, op, pulse=PULSE, recoil_input=b,
+                             shots=(t1, round(t1 + interval, 9)), t_end=t1 + interval + 0.1,
+                             rate_hz=RATE_HZ, pre_window=0.1, t_start=0.0, exit_tol_deg=None,
+                             position_weight=0.0)
+        assert sol.success
+        wide = sol.peak_deviation_deg > band_deg
+        return BurstCheck(exit_error_deg=sol.exit_error_deg,
+                          station_excursion_m=sol.peak_position_excursion_m,
+                          max_tilt_deg=float(np.degrees(np.max(np.abs(sol.state("theta"))))),
+                          recovered=True,
+                          misses=(f"peak {sol.peak_deviation_deg:.4f} deg",) if wide else ())
+
+    return fly
+
+
+def test_the_firing_search_on_two_shots_finds_the_bang_bang_bound(ideal):
     # Between the kicks the rate must swing from omega - w0 (after the first) to -w1 (before the
     # second) at <= alpha; each pre-spin is at most 2 sqrt(alpha P) (a stroke across the band),
-    # so interval >= 2 (omega - 2 sqrt(alpha P)) / alpha, and that is reachable.
+    # so interval >= 2 (omega - 2 sqrt(alpha P)) / alpha, and that is reachable. Above the
+    # one-shot limit's dip the peak falls with the interval, as the bisection assumes.
     model, op, b = ideal
     omega, alpha = _bang_bang(model)
     band = 1.2 * omega**2 / (16 * alpha)
     bound = 2 * (omega - 2 * np.sqrt(alpha * band)) / alpha
-    fi = shortest_interval(model, op, pointing_tol_deg=np.degrees(band), pulse=PULSE,
-                           recoil_input=b, rate_hz=RATE_HZ, pre_window=0.1, settle=0.1,
-                           shortest=bound - 2 / RATE_HZ, longest=0.06, exit_tol_deg=None)
-    assert bound <= fi.interval_s <= bound + 2 / RATE_HZ
-    assert fi.solution.peak_deviation_deg <= np.degrees(band)
-    intervals, peaks = np.array(fi.evaluations).T
-    np.testing.assert_allclose(np.diff(intervals), 1 / RATE_HZ)
-    assert intervals[-1] == fi.interval_s and np.all(peaks[:-1] > np.degrees(band))
-    np.testing.assert_allclose(fi.firing_rate_hz, 1 / fi.interval_s)
-    with pytest.raises(ValueError, match="no interval"):
-        shortest_interval(model, op, pointing_tol_deg=0.5 * np.degrees(band), pulse=PULSE,
-                          recoil_input=b, rate_hz=RATE_HZ, pre_window=0.1, settle=0.1,
-                          shortest=0.04, longest=0.04, exit_tol_deg=None)
+    fly = _pointing_burst(model, op, b, band_deg=np.degrees(band))
+    step = 1 / RATE_HZ
+    f = firing_interval(fly, rate_hz=RATE_HZ,
+                        search=FiringSearch(shots=2, shortest_s=0.016, longest_s=0.06,
+                                            resolution_s=step))
+    assert bound <= f.interval_s <= bound + 2 * step
+    low, high = f.bracket_s
+    assert high == f.interval_s
+    np.testing.assert_allclose(low, f.interval_s - step, atol=1e-12)
+    flown = dict(f.evaluations)
+    assert flown[high].meets and not flown[low].meets
+    # A bisection over the 12 samples, not a scan of them.
+    assert len(f.evaluations) <= 6
+    # Half the band: not even the longest interval holds it (the one-shot limit is above it).
+    miss = firing_interval(_pointing_burst(model, op, b, band_deg=0.5 * np.degrees(band)),
+                           rate_hz=RATE_HZ, search=FiringSearch(shots=2, shortest_s=0.04,
+                                                                longest_s=0.04))
+    assert miss.interval_s is None and miss.bracket_s == (0.04, None)
+    assert miss.misses[0].startswith("peak ")
+    with pytest.raises(ValueError, match="no whole sample"):
+        firing_interval(fly, rate_hz=RATE_HZ,
+                        search=FiringSearch(shots=2, shortest_s=0.0401, longest_s=0.0439))
 
 
-def test_pareto_front_trades_aim_for_position(ideal):
+def test_tightening_the_excursion_bound_walks_the_aim_position_front(ideal):
+    """Epsilon-constraint: the aim-only optimum, then the peak minimised under tighter bounds on
+    the excursion, each warm-started from the last; every bound holds, and the points are
+    mutually non-dominated by the sweeps' Pareto front."""
     model, op, b = ideal
-    points = pareto_aim_vs_position(model, op, pulse=PULSE, recoil_input=b, shots=(0.1,),
-                                    t_end=0.3, rate_hz=RATE_HZ, pre_window=0.1,
-                                    fractions=(0.97, 0.94))
-    assert points[0].excursion_bound_m is None
-    assert all(p.success for p in points)
-    r0 = points[0].peak_position_excursion_m
-    np.testing.assert_allclose([p.excursion_bound_m for p in points[1:]],
-                               [0.97 * r0, 0.94 * r0])
-    for loose, tight in zip(points, points[1:]):
-        assert tight.peak_position_excursion_m <= tight.excursion_bound_m + 1e-6
+    common = dict(pulse=PULSE, recoil_input=b, shots=(0.1,), t_end=0.3, rate_hz=RATE_HZ,
+                  pre_window=0.1)
+    sols = [physical_limit(model, op, **common)]
+    r0 = sols[0].peak_position_excursion_m
+    for fraction in (0.97, 0.94):
+        sols.append(physical_limit(model, op, excursion_bound_m=fraction * r0,
+                                   initial=sols[-1], **common))
+        assert sols[-1].problem.excursion_bound_m == fraction * r0
+    assert all(sol.success for sol in sols)
+    for loose, tight in zip(sols, sols[1:]):
+        assert tight.peak_position_excursion_m <= tight.problem.excursion_bound_m + 1e-6
         assert tight.peak_deviation_deg > loose.peak_deviation_deg
-    assert points[-1].as_dict()["excursion_bound_m"] == points[-1].excursion_bound_m
+    # The warm start changes IPOPT's path, not where it ends.
+    cold = physical_limit(model, op, excursion_bound_m=0.94 * r0, **common)
+    np.testing.assert_allclose(cold.peak_deviation_deg, sols[-1].peak_deviation_deg, rtol=1e-6)
+    rows = [(sol.peak_deviation_deg, sol.peak_position_excursion_m) for sol in sols]
+    assert pareto_front(rows) == [0, 1, 2]
+    # The feedback-only optimum (no preview) is worse on aim than the tightest bound's point and
+    # holds position less well: that point dominates it.
+    late = physical_limit(model, op, preview=False, **common)
+    late_row = (late.peak_deviation_deg, late.peak_position_excursion_m)
+    assert late_row[0] > rows[-1][0] and late_row[1] > rows[-1][1]
+    assert pareto_front(rows + [late_row]) == [0, 1, 2]
 
 
 def test_the_three_axis_limit_is_the_barrels_angle_from_the_aim():

@@ -69,15 +69,18 @@ def test_a_tighter_tilt_bound_costs_station(single):
 
 def test_the_limits_firing_interval_is_the_shortest_feasible_burst():
     """Two 2-shot bursts, 0.6 s and 0.2 s apart: the wider one keeps station easily, the
-    closer one needs more; the search reports the shortest that meets the requirements."""
+    closer one needs more; the search reports the shortest that meets the requirements, and
+    the requirements' bounds (a 0.03 deg exit here) are the OCP's constraints."""
     search = FiringSearch(shots=2, shortest_s=0.2, longest_s=0.6, resolution_s=0.4)
+    required = Requirements(exit_tol_deg=0.03)
     f = limit_firing_interval(MODEL, OP, pulse=PISTOL,
                               recoil_input=recoil_input(MODEL, offset=0.05), first_shot=0.5,
-                              rate_hz=250.0, requirements=Requirements(), search=search,
+                              rate_hz=250.0, requirements=required, search=search,
                               output_dt=4e-3)
     (wide, at_wide), (close, at_close) = f.evaluations
     assert (wide, close) == (0.6, 0.2)
     assert at_wide.meets and at_close.station_excursion_m > at_wide.station_excursion_m
+    assert at_close.meets == (at_close.station_excursion_m <= required.station_m)
     assert f.interval_s == (0.2 if at_close.meets else 0.6)
     for _, c in f.evaluations:
-        assert c.exit_error_deg <= 0.05 and c.max_tilt_deg <= 20.0
+        assert c.exit_error_deg <= 0.03 and c.max_tilt_deg <= 20.0
