@@ -22,9 +22,12 @@ tests) at a fraction of the cost:
   from :mod:`recoilctl.validate.sensing` as in the reference, so a world with noise sees the
   same noise in both simulators.
 
-Like the reference, commands are clipped to the actuator limits and a world whose aim or
-attitude passes 90 degrees (or whose state stops being finite) diverges: its trajectory ends
-there.
+Each sample is the reference's (:class:`recoilctl.validate.sampling.Sampler`: reading,
+estimator, law, clip to the actuator limits), for every world at once where the design is
+closed-form; a world whose aim or attitude passes 90 degrees (or whose state stops being
+finite) diverges as in the reference (:func:`~recoilctl.validate.sampling.within_limits`):
+its trajectory ends there. Its recoil disturbance is the reference's
+(:mod:`recoilctl.validate.disturbance`).
 """
 
 from __future__ import annotations
@@ -42,10 +45,12 @@ from recoilctl.design.controller import Controller
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.recoil import Pulse
 from recoilctl.validate.compiled import CompiledFunction
+from recoilctl.validate.disturbance import Shape, force, recoil, unit_pulse
 from recoilctl.validate.rollout import CHUNK, chunk_of, rollout
+from recoilctl.validate.sampling import (Sampler, design_law, limits, reading_time,
+                                         within_limits)
 from recoilctl.validate.scenario import Scenario, ShotEvent
-from recoilctl.validate.sensing import Draws, Sensing, draws, measure, noisy_angles, sensing
-from recoilctl.validate.simulate import ATTITUDE_LIMIT
+from recoilctl.validate.sensing import Draws, Sensing, draws, noisy_angles, sensing
 from recoilctl.validate.trajectory import Trajectory
 
 PULSE_STEPS = 16
@@ -77,10 +82,6 @@ class World:
     scenario: Scenario
 
 
-Shape = tuple[str, tuple[float, ...], tuple[float, ...]]
-"""A pulse's shape alone (:meth:`Pulse.unit <recoilctl.ocp.recoil.Pulse.unit>`)."""
-
-
 def _steps(model: PlantModel, shape: Shape | None, m: int, h: float, *, pulse_steps: int
            ) -> tuple[ca.Function, ca.Function]:
     """One sample's plant integration ``(x, u, t0, p, b, shot) -> x at its m substeps``,
@@ -99,13 +100,13 @@ def _steps(model: PlantModel, shape: Shape | None, m: int, h: float, *, pulse_st
     p, b = ca.SX.sym("p", len(model.p)), ca.SX.sym("b", nd)
     t, step, shot = ca.SX.sym("t"), ca.SX.sym("step"), ca.SX.sym("shot", 3)
 
-    unit = Pulse(shape[0], 1.0, 1.0, shape[1], shape[2]) if shape is not None else None
+    unit = unit_pulse(shape) if shape is not None else None
 
     def rhs(xv: ca.SX, tv: ca.SX) -> ca.SX:
         if unit is None:
             return model.f(xv, u, ca.SX.zeros(nd), p)
-        tau = ca.fmin(ca.fmax((tv - shot[0]) / shot[1], 0), 1)
-        return model.f(xv, u, b * (shot[2] / shot[1] * unit.casadi_force(tau)), p)
+        return model.f(xv, u, b * (shot[2] / shot[1] * force(unit, (tv - shot[0]) / shot[1])),
+                       p)
 
     k1 = rhs(x, t)
     k2 = rhs(x + step / 2 * k1, t + step / 2)
@@ -245,7 +246,8 @@ def simulate_batch(model: PlantModel, controller: Controller, worlds: Sequence[W
     n = len(worlds)
     k_end = round(first.t_end * controller.rate_hz)
     t = np.round(np.arange(k_end * m + 1) * h, _RESOLUTION)
-    lag = round(first.sensor_delay / h)
+    # each sample's (delayed) reading on the grid: a multiple of h (_check)
+    read = np.round(reading_time(t[::m], first.sensor_delay) / h).astype(int)
     batch = _Batch(model, controller, first.pulse, m, h, n, pulse_steps)
     events = [w.scenario.shot_events() for w in worlds]
     shots, split = _shot_table(events, k_end, 1.0 / controller.rate_hz)
@@ -254,58 +256,70 @@ def simulate_batch(model: PlantModel, controller: Controller, worlds: Sequence[W
     # World-major: each world's trajectory is one contiguous block.
     x = np.empty((n, len(t), model.nx))
     x[:, 0] = np.stack([np.asarray(w.scenario.x0, dtype=float) for w in worlds])
-    angles = sorted(set().union(*(noisy_angles(model, w.scenario) for w in worlds)))
-    sensors = [sensing(model, w.scenario, controller.rate_hz, angles) for w in worlds]
+    estimated = sorted(set().union(*(noisy_angles(model, w.scenario) for w in worlds)))
+    sensors = [sensing(model, w.scenario, controller.rate_hz, estimated) for w in worlds]
     noise = [draws(s, w.scenario.seed, k_end + 1) for s, w in zip(sensors, worlds)]
     u = np.empty((n, len(t), model.nu))
     att = np.empty((n, len(t), len(controller.attitude_states)))
     clipped = np.zeros((n, len(t)), dtype=bool)
     with np.errstate(all="ignore"):  # diverging worlds overflow; they are cut off below
         if batch.law is not None:
-            z = np.tile(controller.initial_internal(), (n, 1))
+            law = _Law(batch.law, np.tile(controller.initial_internal(), (n, 1)))
             every = dataclasses.replace(sensors[0], gain=np.stack([s.gain for s in sensors]))
-            reading, delta = (np.stack([getattr(d, f) for d in noise], axis=1)
-                              for f in ("reading", "delta"))
-            initial = np.stack([d.initial for d in noise])
-            estimate = None
-            chain = (rollout(model, controller.sampled(), batch.free, angles=angles,
+            stacked = Draws(*(np.stack([getattr(d, f) for d in noise], axis=1)
+                              for f in ("reading", "delta")), np.stack([d.initial for d in noise]))
+            sampler = Sampler(law, every, stacked, u_min=model.u_min, u_max=model.u_max,
+                              bound=limits(model, controller))
+            undelayed = np.array_equal(read, np.arange(k_end + 1) * m)
+            chain = (rollout(model, controller.sampled(), batch.free, angles=estimated,
                              quiet=ca.DM([_FAR, 1.0, 0.0]), worlds=n)
-                     if lag == 0 and k_end > CHUNK else None)
+                     if undelayed and k_end > CHUNK else None)
             k = 0
             while k <= k_end:
                 if chain is not None and 0 < k <= k_end - CHUNK and not split[k:k + CHUNK].any():
                     span = slice(k * m, (k + CHUNK) * m)
-                    _, z, estimate, _, steps, applied, a, off = chain(
-                        x[:, k * m], z, estimate, x[:, (k - 1) * m], np.tile(t[span][::m], n),
-                        p, b, every.gain, chunk_of(reading, k), chunk_of(delta, k))
+                    _, z, estimate, previous, steps, applied, a, off = chain(
+                        x[:, k * m], law.z, sampler.estimate, sampler.previous,
+                        np.tile(t[span][::m], n), p, b, every.gain,
+                        chunk_of(stacked.reading, k), chunk_of(stacked.delta, k))
                     x[:, k * m + 1:(k + CHUNK) * m + 1] = steps.reshape(n, CHUNK * m, model.nx)
                     u[:, span] = np.repeat(applied.reshape(n, CHUNK, model.nu), m, axis=1)
                     att[:, span] = np.repeat(a.reshape(n, CHUNK, att.shape[2]), m, axis=1)
                     clipped[:, span] = np.repeat(off.reshape(n, CHUNK) > 0, m, axis=1)
-                    z, estimate = z.reshape(n, -1), estimate.reshape(n, -1)
+                    law.z = z.reshape(n, -1)
+                    sampler.resume(k + CHUNK, previous=previous.reshape(n, -1),
+                                   estimate=estimate.reshape(n, -1))
                     k += CHUNK
                     continue
-                j = max(k * m - lag, 0)
-                previous = x[:, max((k - 1) * m - lag, 0)] if k else None
-                measured, estimate = measure(every, x[:, j], previous, estimate, reading[k],
-                                             delta[k], initial)
-                cmd, z, a = batch.law(measured, z)
-                cmd, z, a = cmd.reshape(n, model.nu), z.reshape(n, -1), a.reshape(n, -1)
+                sample = sampler(t[k * m], x[:, read[k]])
                 span = slice(k * m, k * m + m)
-                applied = np.clip(cmd, model.u_min, model.u_max)
-                u[:, span], att[:, span] = applied[:, None], a[:, None]
-                clipped[:, span] = np.any(applied != cmd, axis=1)[:, None]
+                u[:, span], att[:, span] = sample.applied[:, None], sample.attitude[:, None]
+                clipped[:, span] = sample.clipped[:, None]
                 if k < k_end:
                     x[:, k * m + 1:(k + 1) * m + 1] = batch.steps[int(split[k])](
-                        x[:, k * m], applied, np.full(n, t[k * m]), p, b,
+                        x[:, k * m], sample.applied, np.full(n, t[k * m]), p, b,
                         shots[k])[0].reshape(n, m, model.nx)
                 k += 1
         else:
             for i in range(n):
                 _one(model, controller, batch, x[i], u[i], att[i], clipped[i], sensors[i],
-                     noise[i], t, m, lag, k_end, p[i], b[i], shots[:, i])
+                     noise[i], t, m, read, k_end, p[i], b[i], shots[:, i])
     return [_trajectory(model, controller, worlds[i], events[i], t, x[i], u[i], att[i],
                         clipped[i], b[i]) for i in range(n)]
+
+
+class _Law:
+    """A closed-form design's compiled sample of every world as a
+    :data:`~recoilctl.validate.sampling.Law`, carrying the worlds' internal states ``z``."""
+
+    def __init__(self, fn: CompiledFunction, z: np.ndarray):
+        self.fn, self.z = fn, z
+
+    def __call__(self, t: float, measured: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = len(self.z)
+        cmd, z, attitude = self.fn(measured, self.z)
+        self.z = z.reshape(n, -1)
+        return cmd.reshape(n, -1), attitude.reshape(n, -1)
 
 
 def _shot_table(events: Sequence[tuple[ShotEvent, ...]], k_end: int, dt: float
@@ -323,58 +337,41 @@ def _shot_table(events: Sequence[tuple[ShotEvent, ...]], k_end: int, dt: float
 
 def _one(model: PlantModel, controller: Controller, batch: _Batch, x: np.ndarray,
          u: np.ndarray, att: np.ndarray, clipped: np.ndarray, sensors: Sensing, noise: Draws,
-         t: np.ndarray, m: int, lag: int, k_end: int, p: np.ndarray, b: np.ndarray,
+         t: np.ndarray, m: int, read: np.ndarray, k_end: int, p: np.ndarray, b: np.ndarray,
          shots: np.ndarray) -> None:
     """One world (its own rows of the arrays) with the design's own step per sample: a
     design without a closed form. Stops at divergence."""
     controller.reset()
-    angles = np.array(_angles(model, controller))
-    lo, hi = np.asarray(model.u_min, dtype=float), np.asarray(model.u_max, dtype=float)
-    estimate = None
+    sampler = Sampler(design_law(controller), sensors, noise, u_min=model.u_min,
+                      u_max=model.u_max, bound=limits(model, controller))
     for k in range(k_end + 1):
-        previous = x[max((k - 1) * m - lag, 0)] if k else None
-        meas, estimate = measure(sensors, x[max(k * m - lag, 0)], previous, estimate,
-                                 noise.reading[k], noise.delta[k], noise.initial)
-        a = controller.attitude_command(meas, controller.internal)
-        cmd = np.asarray(controller(float(t[k * m]), meas), dtype=float)
-        applied = np.minimum(np.maximum(cmd, lo), hi)
+        sample = sampler(float(t[k * m]), x[read[k]])
         span = slice(k * m, k * m + m)
-        u[span], att[span], clipped[span] = applied, a, bool((applied != cmd).any())
+        u[span], att[span], clipped[span] = sample.applied, sample.attitude, bool(sample.clipped)
         if k == k_end:
             return
         quiet = shots[k, 0] == _FAR
         x[k * m + 1:(k + 1) * m + 1] = batch.steps[int(not quiet)](
-            x[k * m], applied, t[k * m:k * m + 1], p, b, shots[k])[0]
-        end = x[(k + 1) * m]
-        if not (np.isfinite(end).all() and np.abs(end[angles]).max(initial=0.0)
-                <= ATTITUDE_LIMIT):
+            x[k * m], sample.applied, t[k * m:k * m + 1], p, b, shots[k])[0]
+        if not within_limits(x[(k + 1) * m], sampler.bound):
             x[(k + 1) * m + 1:] = np.nan
             return
-
-
-def _angles(model: PlantModel, controller: Controller) -> list[int]:
-    return [model.state_index(a) for a in dict.fromkeys(model.aim + controller.attitude_states)]
 
 
 def _trajectory(model: PlantModel, controller: Controller, world: World,
                 events: tuple[ShotEvent, ...], t: np.ndarray, x: np.ndarray, u: np.ndarray,
                 att: np.ndarray, clipped: np.ndarray, b: np.ndarray) -> Trajectory:
     """One world's response, cut at its divergence as the reference cuts it."""
-    angles = _angles(model, controller)
-    bad = ~(np.all(np.isfinite(x), axis=1) & np.all(np.abs(x[:, angles]) <= ATTITUDE_LIMIT,
-                                                     axis=1))
+    bad = ~within_limits(x, limits(model, controller))
     diverged = None
     keep = len(t)
     if bad.any():
         keep = int(np.argmax(bad)) + 1
         diverged = float(t[keep - 1])
-    pulse = world.scenario.pulse
-    force = np.zeros(keep)
-    for ev in events:
-        force += pulse.force(t[:keep] - ev.fired)
     info = {"plant": model.name, "controller": controller.kind,
             "rate_hz": controller.rate_hz, "diverged": diverged, "simulator": "batch"}
-    return Trajectory(t=t[:keep], x=x[:keep], u=u[:keep], d=force[:, None] * b[None, :],
+    return Trajectory(t=t[:keep], x=x[:keep], u=u[:keep],
+                      d=recoil(world.scenario.pulse, events, b, t[:keep]),
                       states=model.states, controls=model.controls,
                       disturbances=model.disturbances, shots=events, saturated=clipped[:keep],
                       attitude_states=controller.attitude_states, attitude_command=att[:keep],

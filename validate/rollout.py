@@ -2,12 +2,14 @@
 simulator's fast path (:mod:`recoilctl.validate.batch`).
 
 Between pulses every sample of a closed-form design is the same function of the state: the
-reading with its noise, the attitude estimator (:func:`recoilctl.validate.sensing.measure`),
-the design's sample (:meth:`~recoilctl.design.controller.Controller.sampled`), the clip to
-the actuators and the plain RK4 substeps. :func:`rollout` strings :data:`CHUNK` of them
-together (``casadi.Function.mapaccum``) for every world at once, so that one call of compiled
-C advances :data:`CHUNK` samples where the per-sample loop makes two compiled calls and a
-dozen numpy operations a sample (about 30 us a sample for one world).
+sample of :class:`recoilctl.validate.sampling.Sampler` (the reading with its noise, the
+attitude estimator's :func:`~recoilctl.validate.sensing.corrected`, the design's sample
+:meth:`~recoilctl.design.controller.Controller.sampled`, the clip to the actuators,
+:func:`~recoilctl.validate.sampling.clip`) and the plain RK4 substeps. :func:`rollout`
+strings :data:`CHUNK` of them together (``casadi.Function.mapaccum``) for every world at
+once, so that one call of compiled C advances :data:`CHUNK` samples where the per-sample
+loop makes two compiled calls and a dozen numpy operations a sample (about 30 us a sample for
+one world).
 
 The arithmetic is the per-sample loop's, operation for operation, so a world's trajectory is
 the same to the last bit whichever way its samples are stepped: with the chunks, without
@@ -22,6 +24,8 @@ import numpy as np
 
 from recoilctl.ocp.model import PlantModel
 from recoilctl.validate.compiled import CompiledFunction
+from recoilctl.validate.sampling import clip
+from recoilctl.validate.sensing import corrected
 
 CHUNK = 64
 """Samples per call of the compiled rollout."""
@@ -39,15 +43,13 @@ def _sample(model: PlantModel, law: ca.Function, free: ca.Function, angles: list
     measured = x + noise
     estimate = est
     if na:
-        # sensing.measure: the prior, the correction, and the reading where K = 1.
-        prior = est + (x[angles] - prev[angles]) + delta[angles]
-        corrected = prior + gain * (measured[angles] - prior)
-        estimate = ca.if_else(gain == 1.0, measured[angles], corrected)
+        # sensing.measure: the correction, and the reading where K = 1.
+        update = corrected(est, x[angles] - prev[angles], delta[angles], measured[angles], gain)
+        estimate = ca.if_else(gain == 1.0, measured[angles], update)
         measured = ca.vertcat(*[estimate[angles.index(i)] if i in angles else measured[i]
                                 for i in range(nx)])
     cmd, z_next, attitude = law(measured, z)
-    applied = ca.fmin(ca.fmax(cmd, ca.DM(model.u_min)), ca.DM(model.u_max))
-    clipped = ca.sum1(applied != cmd) > 0
+    applied, clipped = clip(cmd, model.u_min, model.u_max)
     substeps = free(x, applied, t, p, b, quiet)
     return ca.Function("rc_rollout_sample", [x, z, est, prev, t, p, b, gain, noise, delta],
                        [substeps[:, -1], z_next, estimate, x, substeps, applied, attitude,

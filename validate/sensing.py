@@ -36,6 +36,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 
@@ -136,6 +137,15 @@ def draws(sensors: Sensing, seed: int, samples: int) -> Draws:
     return Draws(reading, delta, sensors.initial_sigma * rng.standard_normal(nx))
 
 
+def corrected(estimate: Any, turned: Any, delta: Any, tilt: Any, gain: Any) -> Any:
+    """The estimator's update :math:`\\hat\\theta_k` (module docstring) from the last
+    estimate, the true turn :math:`\\theta_k - \\theta_{k-1}`, the delta-angle noise and the
+    noisy tilt reading [rad]: numeric, or symbolic in CasADi (the batch simulator's compiled
+    rollout), with the same operations in the same order."""
+    prior = estimate + turned + delta
+    return prior + gain * (tilt - prior)
+
+
 def measure(sensors: Sensing, reading: np.ndarray, previous: np.ndarray | None,
             estimate: np.ndarray | None, noise: np.ndarray, delta: np.ndarray,
             initial: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -164,8 +174,8 @@ def measure(sensors: Sensing, reading: np.ndarray, previous: np.ndarray | None,
     if previous is None:
         estimate = reading[at] + initial[at]
     else:
-        prior = estimate + (reading[at] - previous[at]) + delta[at]
-        estimate = prior + sensors.gain * (measured[at] - prior)
+        estimate = corrected(estimate, reading[at] - previous[at], delta[at], measured[at],
+                             sensors.gain)
     if sensors.raw:  # read as it is, exactly
         estimate = np.where(sensors.gain == 1.0, measured[at], estimate)
     measured[at] = estimate

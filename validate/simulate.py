@@ -10,6 +10,10 @@ lasts milliseconds, so the integration restarts at every sample and at each puls
 and interior breakpoints, with the output times and sensor readings between them as points of
 its output grid; inside a pulse every segment between two such points is integrated alone with
 the step bounded by a fiftieth of it: the integrator never steps over the kick.
+
+The controller's sample (reading, estimator, law, clip) and the divergence check are
+:class:`~recoilctl.validate.sampling.Sampler`'s, the recoil force and the recorded disturbance
+:mod:`recoilctl.validate.disturbance`'s: the batch simulator's, one definition for both.
 """
 
 from __future__ import annotations
@@ -25,11 +29,15 @@ from recoilctl.interrupts import stop_if, watching
 from recoilctl.ocp.model import PlantModel
 from recoilctl.ocp.recoil import Pulse
 from recoilctl.ocp.signals import index_of
+from recoilctl.validate.disturbance import force, recoil
+from recoilctl.validate.sampling import (ATTITUDE_LIMIT, Sampler, design_law, limits,
+                                         reading_time)
 from recoilctl.validate.scenario import Scenario, ShotEvent
-from recoilctl.validate.sensing import draws, measure, sensing
+from recoilctl.validate.sensing import draws, sensing
 from recoilctl.validate.trajectory import Trajectory
 
-ATTITUDE_LIMIT = np.pi / 2
+__all__ = ["ATTITUDE_LIMIT", "SimulationError", "simulate"]
+
 _STEPS_PER_PULSE = 50
 _RESOLUTION = 12  # time line rounded to 1e-12 s so that coinciding cuts merge
 
@@ -59,10 +67,10 @@ class _Segments:
         seg = ca.MX.sym("seg", 4)  # segment start [s], length [s], pulse start [s], pulse on
         s = ca.MX.sym("s")
         t = seg[0] + s * seg[1]
-        force = seg[3] * pulse.casadi_force(t - seg[2]) if pulse is not None else ca.MX(0)
+        recoil_force = seg[3] * force(pulse, t - seg[2]) if pulse is not None else ca.MX(0)
         # Expanded to SX once, not by every integrator made (one per distinct output grid).
         ode = ca.Function("segment_ode", [x, u, seg, s], [
-            seg[1] * model.f(x, u, ca.DM(b) * force, model.p)]).expand()
+            seg[1] * model.f(x, u, ca.DM(b) * recoil_force, model.p)]).expand()
         xs, ps, ss = ca.SX.sym("x", model.nx), ca.SX.sym("p", model.nu + 4), ca.SX.sym("s")
         self._dae = {"x": xs, "p": ps, "t": ss,
                      "ode": ode(xs, ps[:model.nu], ps[model.nu:], ss)}
@@ -93,17 +101,6 @@ def _reason(err: BaseException) -> str:
     """CVODES's return flag in CasADi's error text (``CV_TOO_MUCH_WORK``, ...), else the text."""
     found = re.search(r'CVode returned "(\w+)"', str(err))
     return f"CVODES stopped with {found.group(1)}" if found else str(err)
-
-
-def _recoil(pulse: Pulse | None, events: tuple[ShotEvent, ...], b: np.ndarray,
-            t: np.ndarray) -> np.ndarray:
-    """The recoil disturbance inputs :math:`d = b\\,\\sum_i R(t - t_i)` at ``t`` [s],
-    ``(len(t), nd)``."""
-    force = np.zeros(len(t))
-    for ev in events:
-        inside = (ev.fired <= t) & (t <= ev.end)
-        force[inside] += pulse.force(t[inside] - ev.fired)
-    return force[:, None] * b
 
 
 def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
@@ -141,11 +138,10 @@ def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
     t_end = scenario.t_end
     samples = np.round(_grid(t_end, 1.0 / controller.rate_hz), _RESOLUTION)
     outputs = np.round(_grid(t_end, scenario.output_dt), _RESOLUTION)
-    readings = np.round(samples - scenario.sensor_delay, _RESOLUTION)
+    readings = np.round(reading_time(samples, scenario.sensor_delay), _RESOLUTION)
     breaks = np.round([ev.fired + tb for ev in events for tb in pulse.breakpoints()],
                       _RESOLUTION)
-    line = np.unique(np.concatenate([samples, outputs, readings[readings > 0], breaks,
-                                     [t_end]]))
+    line = np.unique(np.concatenate([samples, outputs, readings, breaks, [t_end]]))
     line = line[(line >= 0.0) & (line <= t_end)]
     is_sample = np.isin(line, samples)
     is_output = np.isin(line, outputs)
@@ -155,9 +151,7 @@ def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
     restart = np.union1d(restart, [0, len(line) - 1])
     # where each sample's (delayed) reading is on the line: the readings were put on it above
     read = np.zeros(len(line), dtype=int)
-    late = is_sample & (np.round(line - scenario.sensor_delay, _RESOLUTION) > 0)
-    read[late] = np.searchsorted(line, np.round(line[late] - scenario.sensor_delay,
-                                                _RESOLUTION))
+    read[is_sample] = np.searchsorted(line, readings)
 
     def active(a: float, c: float) -> ShotEvent | None:
         for ev in events:
@@ -165,16 +159,14 @@ def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
                 return ev
         return None
 
-    attitude = [model.state_index(a) for a in dict.fromkeys(
-        model.aim + controller.attitude_states)]
     sensors = sensing(model, scenario, controller.rate_hz)
-    noise = draws(sensors, scenario.seed, int(is_sample.sum()))
-    sample, previous, estimate = 0, None, None
+    sampler = Sampler(design_law(controller), sensors,
+                      draws(sensors, scenario.seed, int(is_sample.sum())), u_min=model.u_min,
+                      u_max=model.u_max, bound=limits(model, controller))
     states = np.empty((len(line), model.nx))
     states[0] = np.asarray(scenario.x0, dtype=float)
     controller.reset()
     u = np.asarray(model.u_nominal, dtype=float)
-    u_min, u_max = np.asarray(model.u_min, dtype=float), np.asarray(model.u_max, dtype=float)
     clipped, attitude_cmd = False, np.zeros(len(controller.attitude_states))
     # per output row: its point of the line and what the controller held there
     rows: list[tuple[int, np.ndarray, bool, np.ndarray]] = []
@@ -202,41 +194,22 @@ def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
 
     def visit(i: int) -> None:
         """At a restart point: the controller's sample (if it is one), then the output."""
-        nonlocal u, clipped, attitude_cmd, sample, previous, estimate
+        nonlocal u, clipped, attitude_cmd
         if is_sample[i]:
-            reading = states[read[i]]
-            measured, estimate = measure(sensors, reading, previous, estimate,
-                                         noise.reading[sample], noise.delta[sample],
-                                         noise.initial)
-            sample, previous = sample + 1, reading.copy()
-            attitude_cmd = controller.attitude_command(measured, controller.internal)
-            command = np.asarray(controller(float(line[i]), measured), dtype=float)
-            if not np.isfinite(command).all():
-                raise SimulationError(f"{controller.kind} commanded {command} at "
+            sample = sampler(float(line[i]), states[read[i]])
+            if not np.isfinite(sample.command).all():
+                raise SimulationError(f"{controller.kind} commanded {sample.command} at "
                                       f"t = {line[i]:.6g} s")
-            u = np.minimum(np.maximum(command, u_min), u_max)
-            clipped = bool((u != command).any())
+            u, clipped, attitude_cmd = sample.applied, bool(sample.clipped), sample.attitude
         if is_output[i]:
             rows.append((i, u, clipped, attitude_cmd))
-
-    def first_failed(i: int, j: int) -> int | None:
-        """The first of ``line[i+1..j]`` where the state is not finite or an aim or attitude
-        angle is past the limit."""
-        block = states[i + 1:j + 1]
-        if (np.isfinite(block).all()
-                and np.abs(block[:, attitude]).max(initial=0.0) <= ATTITUDE_LIMIT):
-            return None
-        for k in range(i + 1, j + 1):
-            if (not np.all(np.isfinite(states[k]))
-                    or np.any(np.abs(states[k][attitude]) > ATTITUDE_LIMIT)):
-                return k
-        return None
 
     with watching() as interrupted:
         for i, j in zip(restart[:-1].tolist(), restart[1:].tolist()):
             visit(i)
             advance(i, j)
-            failed = first_failed(i, j)
+            failed = sampler.first_outside(states[i + 1:j + 1])
+            failed = None if failed is None else i + 1 + failed
             rows.extend((k, u, clipped, attitude_cmd) for k in range(i + 1, j)
                         if output_at[k] and (failed is None or k < failed))
             if failed is not None:
@@ -250,7 +223,7 @@ def simulate(model: PlantModel, controller: Controller, scenario: Scenario, *,
     info = {"plant": model.name, "controller": controller.kind,
             "rate_hz": controller.rate_hz, "diverged": diverged}
     return Trajectory(t=t, x=states[at], u=us.reshape(-1, model.nu),
-                      d=_recoil(pulse, events, b, t), states=model.states,
+                      d=recoil(pulse, events, b, t), states=model.states,
                       controls=model.controls, disturbances=model.disturbances, shots=events,
                       saturated=sat.astype(bool), attitude_states=controller.attitude_states,
                       attitude_command=att.reshape(-1, len(controller.attitude_states)),
