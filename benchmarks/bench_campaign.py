@@ -2,14 +2,15 @@
 the executors that share the batches out (issue 9, items 1 and 7).
 
 Two designs of the study are flown, single shot, in worlds drawn from the field's spreads
-(:mod:`recoilctl.campaign`): the study's PID (``study-pid``, the compiled batch path) and the
-preview MPC (``mpc``, a QP per world and sample). Measured:
+(:mod:`recoilctl.campaign.monte_carlo`): the study's PID (``study-pid``, the compiled batch path)
+and the preview MPC (``mpc``, a QP per world and sample). Measured:
 
 * the **CVODES path**, one sample after the other in this process (:func:`reference`: the
   sample's world, its true plant built from the drawn parameters, trimmed on its own,
   simulated by :func:`recoilctl.validate.simulate.simulate` and judged);
-* the **batch path** (:func:`recoilctl.campaign.run`) over the same samples on every executor
-  (:mod:`recoilctl.executors`): serial, local processes with one and with :data:`WORKERS`
+* the **batch path** (:func:`recoilctl.campaign.monte_carlo.run`) over the same samples on every
+executor
+  (:mod:`recoilctl.base.executors`): serial, local processes with one and with :data:`WORKERS`
   workers, and a loopback Dask ``LocalCluster`` of :data:`WORKERS` workers, whose start and
   stop are timed apart from the campaign; every executor's records are compared with the
   serial ones;
@@ -19,7 +20,7 @@ preview MPC (``mpc``, a QP per world and sample). Measured:
   metric by metric within :data:`TOLERANCES`.
 
 Before anything is timed one sample of each design is flown in a throwaway worker, so that the
-compiled functions are in the disk cache (:mod:`recoilctl.validate.compiled`) and no timing
+compiled functions are in the disk cache (:mod:`recoilctl.validate.compiled_plant`) and no timing
 holds a compilation. A pool's workers rebuild the plant and the design in their first task,
 inside the campaign's wall; the serial and CVODES rows have the design rebuilt beforehand. A
 wall time asked of a size that was not run is extrapolated linearly from the run and labelled
@@ -35,18 +36,18 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
-from recoilctl import campaign
-from recoilctl.campaign import Plan
+from recoilctl.campaign import monte_carlo as campaign
+from recoilctl.campaign.monte_carlo import Plan
 from recoilctl.design.controller import Controller
 from recoilctl.design.rebuild import rebuild
-from recoilctl.distributions import draw
-from recoilctl.executors import executor
-from recoilctl.ocp.model import PlantModel
-from recoilctl.ocp.params import ParameterError
-from recoilctl.ocp.plants import PLANTS
-from recoilctl.ocp.trim import TrimError, operating_point
-from recoilctl.study import Study
-from recoilctl.validate.compiled import compiler
+from recoilctl.study.distributions import draw
+from recoilctl.base.executors import executor
+from recoilctl.ocp.plants.model import PlantModel
+from recoilctl.ocp.plants.params import ParameterError
+from recoilctl.ocp.plants.catalog import PLANTS
+from recoilctl.ocp.plants.trim import TrimError, operating_point
+from recoilctl.study.study_file import Study
+from recoilctl.validate.compiled_plant import compiler
 from recoilctl.validate.evaluate import judge
 from recoilctl.validate.simulate import simulate
 
@@ -100,7 +101,7 @@ def reference(plan: Plan, design: str, sample: int, *, nominal: PlantModel,
 
     The sample's world is the campaign's (the same draw, parameters and scenario); its true
     plant is built from the drawn parameters and trimmed by
-    :func:`~recoilctl.ocp.trim.operating_point`, independently of the batch's trim.
+    :func:`~recoilctl.ocp.plants.trim.operating_point`, independently of the batch's trim.
 
     Parameters
     ----------
@@ -194,7 +195,7 @@ def timed_campaign(plan: Plan, design: str, *, samples: int, kind: str, workers:
     samples : int
         Samples of the campaign.
     kind : str
-        Executor kind (:data:`recoilctl.executors.EXECUTORS`).
+        Executor kind (:data:`recoilctl.base.executors.EXECUTORS`).
     workers : int
         Its workers.
 
@@ -237,8 +238,8 @@ def _agrees(metric: str, batch: float | None, ref: float | None) -> bool:
 def agreement(plan: Plan, design: str, *, samples: int) -> dict[str, Any]:
     """Samples ``0 .. samples - 1`` of ``design`` through both paths, metric by metric.
 
-    The batch side is :func:`recoilctl.campaign.run_task` over the samples, in this process;
-    the reference side is :func:`reference`.
+    The batch side is :func:`recoilctl.campaign.monte_carlo.run_task` over the samples, in this
+    process; the reference side is :func:`reference`.
 
     Returns
     -------

@@ -2,10 +2,10 @@
 
 Each problem (:mod:`recoilctl.benchmarks.mpc_problems`: planar N = 60, quad3d N = 40, 200 Hz)
 and tuning (:data:`TUNINGS`: aim-hold and the default station-keeping) goes through one shot
-in closed loop on the nonlinear model with the Python MPC (:func:`recoilctl.design.mpc.mpc`),
-its step timed as in ``bench mpc``. Then:
+in closed loop on the nonlinear model with the Python MPC
+(:func:`recoilctl.design.mpc.mpc_design.mpc`), its step timed as in ``bench mpc``. Then:
 
-* **generated C** (float64, ``-O2``) in both layouts of :mod:`recoilctl.design.codegen.mpc`
+* **generated C** (float64, ``-O2``) in both layouts of :mod:`recoilctl.design.mpc.mpc_c`
   (per-phase ``dense`` data, or ``rank`` updates of the no-shot QP): the module is replayed
   in C over the loop's recorded states (the same commands, checked), :data:`C_REPEATS` times
   from ``init``, every step timed with ``CLOCK_MONOTONIC``; each step's time is its median
@@ -13,7 +13,7 @@ its step timed as in ``bench mpc``. Then:
   slowest single call of all;
 * **the QP solvers**, on the MPC's own per-phase QPs exactly where the loop solved one (the
   samples whose unconstrained minimiser left the input box), warm-started as in the loop:
-  :mod:`recoilctl.design.box_qp` from the previous sample's active set moved one sample on;
+  :mod:`recoilctl.design.mpc.box_qp` from the previous sample's active set moved one sample on;
   DAQP (``daqp.Model`` per phase, set up once, the same shifted active set as ``sense``); PIQP
   (dense, per phase) and Clarabel (per phase), interior-point methods without a warm start.
   Each solve's time is its median over :data:`SOLVE_REPEATS` calls;
@@ -36,13 +36,13 @@ import scipy.sparse as sp
 
 from recoilctl.benchmarks.mpc_problems import Problem, problems
 from recoilctl.benchmarks.timing import TimedController, step_time_statistics
-from recoilctl.design.box_qp import solve_box_qp
+from recoilctl.design.mpc.box_qp import solve_box_qp
 from recoilctl.design.codegen import (STRICT_FLAGS, Library, compile_object, replay_source,
                                       static_memory, trigger_time)
-from recoilctl.design.codegen.compiled import _run, compiler
-from recoilctl.design.codegen.mpc import LAYOUTS, generate, layout_of
-from recoilctl.design.mpc import mpc
-from recoilctl.design.mpc_controller import _FEASIBILITY_TOL, MPCController
+from recoilctl.design.codegen.c_harness import _run, compiler
+from recoilctl.design.mpc.mpc_c import LAYOUTS, generate, layout_of
+from recoilctl.design.mpc.mpc_design import mpc
+from recoilctl.design.mpc.mpc_controller import _FEASIBILITY_TOL, MPCController
 from recoilctl.validate.evaluate import evaluate
 
 TUNINGS = ("aim", "station")
@@ -437,7 +437,7 @@ def _choice(cases: list[dict[str, Any]]) -> dict[str, Any]:
             "python_mpc_solver": "daqp" if faster else "box_qp",
             "reason": ("DAQP measured as fast or faster on every problem" if faster else
                        "DAQP is not as fast as box_qp on every problem (median and max); the "
-                       "Python MPC keeps design/box_qp.py" if rows else
+                       "Python MPC keeps design/mpc/box_qp.py" if rows else
                        "DAQP not installed or no constrained step: box_qp kept")}
 
 

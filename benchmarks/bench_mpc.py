@@ -2,10 +2,11 @@
 
 Each problem (:mod:`recoilctl.benchmarks.mpc_problems`) goes through one recoil shot in closed
 loop on the nonlinear model (:func:`recoilctl.validate.evaluate.evaluate`), the shot known in
-advance, with three controllers that solve *the same* horizon QP (:mod:`recoilctl.ocp.qp`) at
+advance, with three controllers that solve *the same* horizon QP (:mod:`recoilctl.design.mpc.qp`) at
 every sample:
 
-* ``this-project``: :func:`recoilctl.design.mpc.mpc` (precomputed phases, unconstrained law,
+* ``this-project``: :func:`recoilctl.design.mpc.mpc_design.mpc` (precomputed phases, unconstrained
+law,
   dense active-set method; OSQP only as its fallback, unused here);
 * ``cvxpy``: :class:`~recoilctl.benchmarks.mpc_cvxpy.CvxpyMPC`, one CVXPY problem built once
   with Parameters for everything that changes from sample to sample, solved by CLARABEL;
@@ -36,8 +37,8 @@ from recoilctl.benchmarks.mpc_do_mpc import DoMPC, import_do_mpc
 from recoilctl.benchmarks.mpc_problems import Problem, problems
 from recoilctl.benchmarks.timing import TimedController, step_time_statistics
 from recoilctl.design.controller import Controller
-from recoilctl.design.mpc import mpc
-from recoilctl.design.mpc_controller import MPCController
+from recoilctl.design.mpc.mpc_design import mpc
+from recoilctl.design.mpc.mpc_controller import MPCController
 from recoilctl.validate.evaluate import Evaluation, evaluate
 from recoilctl.validate.scenario import Scenario
 
@@ -46,7 +47,8 @@ STEPS, QUICK_STEPS = 200, 24
 REPEATS = 3
 """Closed-loop runs per method in the full run."""
 METHODS = ("this-project", "cvxpy", "do-mpc")
-THIS_PROJECT = "recoilctl.design.mpc: precomputed phases, unconstrained law, dense active set"
+THIS_PROJECT = (
+    "recoilctl.design.mpc.mpc_design: precomputed phases, unconstrained law, dense active set")
 TARGETS = ({"problem": "planar3dof-lag", "what": "median_us", "at_most": 150.0},
            {"problem": "planar3dof-lag", "what": "p99_us", "at_most": 1000.0},
            {"problem": "quad3d-lag", "what": "median_us", "at_most": 500.0})

@@ -8,13 +8,13 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from recoilctl.design.pid import planar_pid
-from recoilctl.design.sweep import sweep
+from recoilctl.design.laws.pid import planar_pid
+from recoilctl.design.analogy.grid import sweep
 from recoilctl.linearize.linear_model import linearize
 from recoilctl.linearize.second_order import dominant_pair, fit_log_decrement
 from recoilctl.linearize.transfer import impulse, transfer_matrix
-from recoilctl.ocp.model import PlantModel
-from recoilctl.ocp.trim import OperatingPoint
+from recoilctl.ocp.plants.model import PlantModel
+from recoilctl.ocp.plants.trim import OperatingPoint
 
 KP_RANGE = (0.5, 10.0)
 """Swept ``kp_theta`` [N*m/rad]: about 0.25 to 5 times the default study's 2.1."""
@@ -36,7 +36,7 @@ def run(model: PlantModel, op: OperatingPoint, *, base_gains: Mapping[str, float
         grid: int = 100, repeats: int = 5) -> dict[str, Any]:
     """Time a ``grid`` x ``grid`` sweep of the torque -> pitch channel, and the direct route.
 
-    The sweep is the whole of :func:`recoilctl.design.sweep.sweep` (its three linearisations
+    The sweep is the whole of :func:`recoilctl.design.analogy.grid.sweep` (its three linearisations
     included; trim is done once, outside the timing). The alternative does each point on its
     own (``linearize``, ``transfer_matrix``, dominant pair, impulse response and logarithmic
     decrement), timed on :data:`BASELINE_POINTS` stable points and scaled to the grid.

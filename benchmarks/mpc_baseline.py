@@ -2,8 +2,8 @@
 another tool, in that tool's form, and the step that turns the tool's answer into a command.
 
 Each baseline (:mod:`recoilctl.benchmarks.mpc_cvxpy`, :mod:`recoilctl.benchmarks.mpc_do_mpc`)
-solves *the same* horizon QP (:mod:`recoilctl.ocp.qp`) as the reference
-:class:`~recoilctl.design.mpc_controller.MPCController` at every sample, and sees the MPC's
+solves *the same* horizon QP (:mod:`recoilctl.design.mpc.qp`) as the reference
+:class:`~recoilctl.design.mpc.mpc_controller.MPCController` at every sample, and sees the MPC's
 scaling: inputs to [-1, 1]-sized ranges, actuator states likewise, the cost by the MPC's scale.
 """
 
@@ -17,8 +17,8 @@ import numpy as np
 
 from recoilctl.design.controller import Controller
 from recoilctl.design.gains import GainTable
-from recoilctl.design.mpc_controller import MPCController
-from recoilctl.ocp.qp import PreviewQP, condense
+from recoilctl.design.mpc.mpc_controller import MPCController
+from recoilctl.design.mpc.qp import PreviewQP, condense
 
 SOLVER_TOL = 1e-8
 """Stopping tolerance of the baselines' solvers: CLARABEL (gap and feasibility) and IPOPT."""

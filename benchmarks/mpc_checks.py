@@ -17,11 +17,11 @@ from typing import Any
 import numpy as np
 
 from recoilctl.benchmarks.mpc_baseline import HorizonController
-from recoilctl.design.box_qp import solve_box_qp
-from recoilctl.design.mpc import ACTIVE_SET_ITERATIONS
-from recoilctl.design.mpc_controller import MPCController
-from recoilctl.ocp.qp import PreviewQP, condense
-from recoilctl.ocp.trim import OperatingPoint
+from recoilctl.design.mpc.box_qp import solve_box_qp
+from recoilctl.design.mpc.mpc_design import ACTIVE_SET_ITERATIONS
+from recoilctl.design.mpc.mpc_controller import MPCController
+from recoilctl.design.mpc.qp import PreviewQP, condense
+from recoilctl.ocp.plants.trim import OperatingPoint
 from recoilctl.validate.evaluate import Evaluation
 from recoilctl.validate.trajectory import Trajectory
 
@@ -39,7 +39,7 @@ def controller_samples(traj: Trajectory, rate_hz: float) -> tuple[np.ndarray, np
 
 def qp_objective(qp: PreviewQP, x0: np.ndarray, u_prev: np.ndarray, w: np.ndarray,
                  f: np.ndarray, u: np.ndarray) -> float:
-    """The horizon problem's objective (:mod:`recoilctl.ocp.qp`) at the inputs ``u``.
+    """The horizon problem's objective (:mod:`recoilctl.design.mpc.qp`) at the inputs ``u``.
 
     .. math::
         J = \\sum_{k=1}^{N} x_k^T Q_k x_k + \\sum_{k=0}^{N-1} \\left(u_k^T R u_k
@@ -64,12 +64,12 @@ def reference_solution(qp: PreviewQP, x0: np.ndarray, u_prev: np.ndarray, w: np.
                        f: np.ndarray, *, active: tuple[np.ndarray, np.ndarray] | None = None
                        ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
     """This project's solution of the horizon problem: the condensed QP
-    (:func:`recoilctl.ocp.qp.condense`) by the dense active-set method the MPC steps with.
+    (:func:`recoilctl.design.mpc.qp.condense`) by the dense active-set method the MPC steps with.
 
     Parameters
     ----------
     qp, x0, u_prev, w, f
-        The problem and its parameters (:mod:`recoilctl.ocp.qp`).
+        The problem and its parameters (:mod:`recoilctl.design.mpc.qp`).
     active : (numpy.ndarray, numpy.ndarray), optional
         Upper and lower active-set guess (the previous sample's, shifted, as the MPC does);
         default the bounds the unconstrained minimiser violates.
@@ -128,7 +128,7 @@ def closed_loop_cost(ev: Evaluation, reference: MPCController) -> dict[str, floa
     dt, jitter = 1.0 / reference.rate_hz, extra["jitter_s"]
     aim = np.zeros(len(k))
     for shot in extra["shots_s"]:
-        # The aim window of recoilctl.ocp.schedule.shot_profile, which has no function of its
+        # The aim window of recoilctl.design.mpc.schedule.shot_profile, which has no function of its
         # own to call, and the gain table does not list its samples.
         n_c = math.floor(shot / dt + 1e-9)
         delay = shot - n_c * dt

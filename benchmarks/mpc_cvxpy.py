@@ -8,7 +8,7 @@ import cvxpy as cp
 import numpy as np
 
 from recoilctl.benchmarks.mpc_baseline import SOLVER_TOL, HorizonController, sqrt_factor
-from recoilctl.design.mpc_controller import MPCController
+from recoilctl.design.mpc.mpc_controller import MPCController
 
 
 class CvxpyMPC(HorizonController):

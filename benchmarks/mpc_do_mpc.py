@@ -10,7 +10,7 @@ import casadi as ca
 import numpy as np
 
 from recoilctl.benchmarks.mpc_baseline import SOLVER_TOL, HorizonController
-from recoilctl.design.mpc_controller import MPCController
+from recoilctl.design.mpc.mpc_controller import MPCController
 
 
 def import_do_mpc() -> Any:

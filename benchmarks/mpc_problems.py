@@ -13,14 +13,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from recoilctl.build import build_plant
-from recoilctl.design.mpc import MPCWeights, mpc_weights
-from recoilctl.ocp import quad3d
-from recoilctl.ocp.model import PlantModel
-from recoilctl.ocp.mount import recoil_input
-from recoilctl.ocp.recoil import Pulse
-from recoilctl.ocp.trim import OperatingPoint, operating_point
-from recoilctl.study import load_study
+from recoilctl.study.build import build_plant
+from recoilctl.design.mpc.mpc_design import MPCWeights, mpc_weights
+from recoilctl.ocp.plants import quad3d
+from recoilctl.ocp.plants.model import PlantModel
+from recoilctl.ocp.recoil.mount import recoil_input
+from recoilctl.ocp.recoil.pulse import Pulse
+from recoilctl.ocp.plants.trim import OperatingPoint, operating_point
+from recoilctl.study.study_file import load_study
 from recoilctl.validate.scenario import Scenario
 
 RATE_HZ = 200.0
@@ -46,7 +46,8 @@ class Problem:
     pulse : Pulse
         The recoil pulse of the shot.
     recoil_input : numpy.ndarray
-        Disturbance per newton of recoil :math:`b` (:func:`recoilctl.ocp.mount.recoil_input`).
+        Disturbance per newton of recoil :math:`b`
+        (:func:`recoilctl.ocp.recoil.mount.recoil_input`).
     horizon : int
         MPC horizon [samples].
     rate_hz : float

@@ -14,18 +14,18 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from recoilctl.design.pid import planar_pid
-from recoilctl.design.presets import THESIS_CONFIGURATIONS, preset_gains
+from recoilctl.design.laws.pid import planar_pid
+from recoilctl.design.laws.presets import THESIS_CONFIGURATIONS, preset_gains
 from recoilctl.design.stability import UnstableError, require_stable
-from recoilctl.design.tuning import TuningResult
+from recoilctl.design.analogy.tuning import TuningResult
 from recoilctl.linearize.linear_model import linearize
 from recoilctl.linearize.second_order import second_order
 from recoilctl.linearize.transfer import transfer_matrix
-from recoilctl.ocp.model import PlantModel
-from recoilctl.ocp.mount import recoil_input
-from recoilctl.ocp.planar3dof import Planar3DofParams, build as build_planar
-from recoilctl.ocp.recoil import Pulse
-from recoilctl.ocp.trim import operating_point
+from recoilctl.ocp.plants.model import PlantModel
+from recoilctl.ocp.recoil.mount import recoil_input
+from recoilctl.ocp.plants.planar3dof import Planar3DofParams, build as build_planar
+from recoilctl.ocp.recoil.pulse import Pulse
+from recoilctl.ocp.plants.trim import operating_point
 from recoilctl.validate.evaluate import Judging, evaluate
 from recoilctl.validate.pattern import launcher_sigma_deg
 from recoilctl.validate.scenario import Scenario
@@ -247,7 +247,7 @@ def render(*, fig: dict[str, Any], tuning: TuningResult, rows: list[dict[str, An
         "## Chapter 5: the six controller configurations",
         "",
         "Each configuration keeps the thesis's structure and its gain ratios to configuration "
-        "6, scaled from an SI reference built on the tuned pitch gains (`design/presets.py`): "
+        "6, scaled from an SI reference built on the tuned pitch gains (`design/laws/presets.py`): "
         + ", ".join(f"{k} = {v:.4g}" for k, v in rows[-1]["planar3dof"]["gains"].items())
         + f". Controllers run at {rate_hz:g} Hz. Burst: {burst.count} shots every "
         f"{burst.interval:g} s, each pulse starting up to {burst.trigger_jitter * 1e3:g} ms late "

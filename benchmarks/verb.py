@@ -5,9 +5,9 @@ from __future__ import annotations
 from typing import Any
 
 from recoilctl.benchmarks import bench_campaign, bench_codegen, bench_mpc, bench_tuning
-from recoilctl.build import build_plant
-from recoilctl.ocp.trim import operating_point
-from recoilctl.study import Study, StudyError
+from recoilctl.study.build import build_plant
+from recoilctl.ocp.plants.trim import operating_point
+from recoilctl.study.study_file import Study, StudyError
 
 BENCHMARKS = ("tune", "mpc", "codegen", "campaign")
 """What ``bench`` measures: mpc and codegen on their fixed planar3dof and quad3d problems,

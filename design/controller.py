@@ -14,7 +14,7 @@ import casadi as ca
 import numpy as np
 
 from recoilctl.design.gains import GainTable
-from recoilctl.ocp.signals import Signal
+from recoilctl.ocp.plants.signals import Signal
 
 
 ALLCLOSE_RTOL, ALLCLOSE_ATOL = 1e-5, 1e-8

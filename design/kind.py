@@ -1,10 +1,10 @@
 """What a design kind declares: its name, its settings, how it is built and rebuilt.
 
-A kind (``pid``, ``lqr``, ``mpc``, ...) is one :class:`DesignKind` value in its own module of
-:mod:`recoilctl.design.kinds`, listed once in :mod:`recoilctl.design.registry`. Everything that
-needs to know the kinds -- study validation, ``recoilctl design --method``, the main job's
-candidate designs, gain-table export and rebuild -- reads them from the registry, so adding a
-kind touches its own module and one registry line.
+A kind (``pid``, ``lqr``, ``mpc``, ...) is one :class:`DesignKind` value in its own module
+(``*_kind.py`` in its family's folder: ``laws/``, ``mpc/``, ``autopilot/``), listed once in
+:mod:`recoilctl.design.registry`. Everything that needs to know the kinds -- study validation,
+``recoilctl design --method``, the main job's candidate designs, gain-table export and rebuild --
+reads them from the registry, so adding a kind touches its own module and one registry line.
 
 A design is built from a :class:`DesignSpec`: the plant, its trim and the design's settings as
 plain validated values. No kind reads a study file; the study loader turns its
@@ -22,9 +22,9 @@ import numpy as np
 
 from recoilctl.design.controller import Controller
 from recoilctl.design.gains import GainTable
-from recoilctl.ocp.model import PlantModel
-from recoilctl.ocp.recoil import Pulse
-from recoilctl.ocp.trim import OperatingPoint
+from recoilctl.ocp.plants.model import PlantModel
+from recoilctl.ocp.recoil.pulse import Pulse
+from recoilctl.ocp.plants.trim import OperatingPoint
 
 DesignFactory = Callable[[tuple[float, ...], float], Controller]
 """Builds a design for the times a scenario's shots are due [s] (commanded plus the trigger's
@@ -105,7 +105,7 @@ class DesignSpec:
     pulse : Pulse or None
         The launcher's recoil pulse; None when the study has no launcher.
     recoil_input : numpy.ndarray or None
-        Disturbance per newton of recoil (:func:`recoilctl.ocp.mount.recoil_input`).
+        Disturbance per newton of recoil (:func:`recoilctl.ocp.recoil.mount.recoil_input`).
     """
 
     model: PlantModel

@@ -13,9 +13,9 @@ import numpy as np
 from recoilctl.design.controller import Controller, ControllerError
 from recoilctl.design.gains import ExportError, GainTable
 from recoilctl.design.registry import UnknownKindError, kind
-from recoilctl.ocp.model import PlantModel
-from recoilctl.ocp.signals import Signal
-from recoilctl.ocp.trim import OperatingPoint
+from recoilctl.ocp.plants.model import PlantModel
+from recoilctl.ocp.plants.signals import Signal
+from recoilctl.ocp.plants.trim import OperatingPoint
 
 OP_RTOL, OP_ATOL = 1e-9, 1e-12
 """Tolerance within which an operating point given to :func:`rebuild` must match the table's."""

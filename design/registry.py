@@ -2,14 +2,19 @@
 
 Study validation, ``recoilctl design --method``, the main job's candidate designs and the
 rebuild of exported gain tables all look kinds up here. A kind is declared in its own module
-(:mod:`recoilctl.design.kinds`); :func:`register` adds one from outside the package.
+(``*_kind.py`` in its family's folder); :func:`register` adds one from outside the package.
 """
 
 from __future__ import annotations
 
 from recoilctl.design.kind import DesignKind
-from recoilctl.design.kinds import lqr, mpc, pd, pid, place
-from recoilctl.design.kinds import cascade, cascade_ff
+from recoilctl.design.laws import lqr_kind as lqr
+from recoilctl.design.laws import pd_kind as pd
+from recoilctl.design.laws import pid_kind as pid
+from recoilctl.design.laws import place_kind as place
+from recoilctl.design.mpc import mpc_kind as mpc
+from recoilctl.design.autopilot import cascade_ff_kind as cascade_ff
+from recoilctl.design.autopilot import cascade_kind as cascade
 
 _KINDS: dict[str, DesignKind] = {k.name: k for k in (
     pid.KIND,

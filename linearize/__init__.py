@@ -9,10 +9,10 @@ from recoilctl.linearize.analysis import ChannelFit, LinearAnalysis, analyse
 from recoilctl.linearize.discretize import DiscreteLinearModel, discretize
 from recoilctl.linearize.linear_model import LinearModel, linearize
 from recoilctl.linearize.second_order import (FitError, SecondOrderFit, SecondOrderResult,
-                                              dominant_pair, fit_least_squares,
-                                              fit_log_decrement, second_order)
-from recoilctl.linearize.transfer import (Polynomials, TransferEntry, TransferMatrix, impulse,
-                                          step, transfer_matrix)
+                                              dominant_pair, fit_least_squares, fit_log_decrement,
+                                              second_order)
+from recoilctl.linearize.transfer import (Polynomials, TransferEntry, TransferMatrix, impulse, step,
+                                          transfer_matrix)
 
 __all__ = ["ChannelFit", "DiscreteLinearModel", "FitError", "LinearAnalysis", "LinearModel",
            "Polynomials", "SecondOrderFit", "SecondOrderResult", "TransferEntry",

@@ -15,8 +15,8 @@ import numpy as np
 from recoilctl.linearize.linear_model import FeedbackLaw, LinearModel, linearize
 from recoilctl.linearize.second_order import FitError, SecondOrderResult, second_order
 from recoilctl.linearize.transfer import TransferMatrix, transfer_matrix
-from recoilctl.ocp.model import PlantModel
-from recoilctl.ocp.trim import OperatingPoint
+from recoilctl.ocp.plants.model import PlantModel
+from recoilctl.ocp.plants.trim import OperatingPoint
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ import numpy as np
 from scipy.signal import cont2discrete
 
 from recoilctl.linearize.linear_model import LinearModel
-from recoilctl.ocp.signals import Signal, names
+from recoilctl.ocp.plants.signals import Signal, names
 
 
 @dataclass(frozen=True)

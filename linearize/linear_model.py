@@ -9,9 +9,9 @@ import casadi as ca
 import control
 import numpy as np
 
-from recoilctl.ocp.model import PlantModel
-from recoilctl.ocp.signals import Signal, names
-from recoilctl.ocp.trim import OperatingPoint
+from recoilctl.ocp.plants.model import PlantModel
+from recoilctl.ocp.plants.signals import Signal, names
+from recoilctl.ocp.plants.trim import OperatingPoint
 
 
 class FeedbackLaw(Protocol):

@@ -42,7 +42,8 @@ the matrix determinant lemma gives
 :math:`N` is :math:`h` times a characteristic polynomial, last :math:`r` coefficients dropped,
 cut by the same rule. :math:`A_K` is formed in :math:`A`'s balanced coordinates, where it stays
 about as well scaled as :math:`\\tilde A` (balanced afresh it need not), with the entries of it
-and of :math:`c A^r` at most ``coeff_tol`` times their rounding bounds set to zero. ``scipy.signal.ss2tf``'s
+and of :math:`c A^r` at most ``coeff_tol`` times their rounding bounds set to zero.
+``scipy.signal.ss2tf``'s
 :math:`\\det(sI - A + bc) - \\det(sI - A)` instead buries a weak channel's leading
 coefficients (quad3d's squared rotor speed -> height) in the two determinants' noise. A
 feedthrough adds :math:`d \\det(sI - A)`.
@@ -57,7 +58,7 @@ import numpy as np
 import scipy.linalg
 
 from recoilctl.linearize.linear_model import LinearModel
-from recoilctl.ocp.signals import Signal, index_of
+from recoilctl.ocp.plants.signals import Signal, index_of
 
 COEFF_TOL = 1e-10
 """Relative size of the perturbations that tell rounding noise from coefficients (module

@@ -16,7 +16,7 @@ from importlib import import_module
 from pathlib import Path as _Path
 from typing import Any
 
-from recoilctl.version import __version__
+from recoilctl.base.version import __version__
 
 # The stages sit beside this folder at the repository root and are installed as
 # ``recoilctl.<stage>`` through ``package-dir``. Run from a source checkout (a notebook in the
@@ -27,16 +27,16 @@ if (_ROOT / "pyproject.toml").is_file() and (_ROOT / "ocp" / "__init__.py").is_f
     __path__.append(str(_ROOT))  # noqa: F821 -- the package's own search path
 
 _API = {
-    "load_study": "recoilctl.study", "Study": "recoilctl.study",
-    "StudyError": "recoilctl.study",
-    "build_plant": "recoilctl.build", "build_controller": "recoilctl.build",
-    "build_scenario": "recoilctl.build", "build_judging": "recoilctl.build",
-    "design_spec": "recoilctl.build",
-    "operating_point": "recoilctl.ocp.trim",
+    "load_study": "recoilctl.study.study_file", "Study": "recoilctl.study.study_file",
+    "StudyError": "recoilctl.study.study_file",
+    "build_plant": "recoilctl.study.build", "build_controller": "recoilctl.study.build",
+    "build_scenario": "recoilctl.study.build", "build_judging": "recoilctl.study.build",
+    "design_spec": "recoilctl.study.build",
+    "operating_point": "recoilctl.ocp.plants.trim",
     "analyse": "recoilctl.linearize.analysis", "transfer_matrix": "recoilctl.linearize.transfer",
     "evaluate": "recoilctl.validate.evaluate", "simulate": "recoilctl.validate.simulate",
-    "run": "recoilctl.pipeline", "write_run": "recoilctl.records",
-    "fly": "recoilctl.campaign_run", "executor": "recoilctl.executors",
+    "run": "recoilctl.job.pipeline", "write_run": "recoilctl.job.run_folder",
+    "fly": "recoilctl.campaign.campaign_folder", "executor": "recoilctl.base.executors",
     "registry": "recoilctl.design",
 }
 """Public name -> the module that defines it."""

@@ -15,14 +15,14 @@ from matplotlib.figure import Figure as MplFigure
 from recoilctl.report.analogy import tuning_blocks
 from recoilctl.report.blocks import Block, CsvFile, Figure, Heading, Table
 from recoilctl.report.canvas import png_bytes
-from recoilctl.report.feedforward import feedforward_blocks
+from recoilctl.report.feedforward_section import feedforward_blocks
 from recoilctl.report.format import MISSING
 from recoilctl.report.inputs import linear_blocks, study_blocks
 from recoilctl.report.jitter_figures import jitter_figure
 from recoilctl.report.pattern_figures import burst_figure
-from recoilctl.report.requirements import requirements_blocks
+from recoilctl.report.requirements_section import requirements_blocks
 from recoilctl.report.response_figures import attitude_figure, commands_figure, position_figure
-from recoilctl.report.robustness import robustness_blocks
+from recoilctl.report.robustness_section import robustness_blocks
 from recoilctl.report.robustness_figures import robustness_figure
 from recoilctl.report.scenarios import burst_blocks, jitter_blocks, time_blocks
 from recoilctl.report.standing_figures import standing_figure

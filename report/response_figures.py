@@ -19,7 +19,7 @@ from matplotlib import patheffects
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from recoilctl.ocp.aim_error import THREE_AXIS
+from recoilctl.ocp.limit.aim_error import THREE_AXIS
 from recoilctl.report.canvas import design_colors, figure_legend, new_figure, series
 from recoilctl.report.standing import featured, lead_design
 from recoilctl.report.status import parse_status

@@ -7,7 +7,7 @@ from typing import Any, Mapping
 import numpy as np
 from matplotlib.figure import Figure
 from recoilctl.report.canvas import design_colors, figure_legend, new_figure
-from recoilctl.report.robustness import COLUMNS
+from recoilctl.report.robustness_section import COLUMNS
 
 LOG_SCALE = ("exit_error_deg", "peak_deviation_deg")
 """Metrics spanning decades across designs, drawn on a log axis."""

@@ -12,7 +12,7 @@ from recoilctl.report.format import MISSING, format_value
 from recoilctl.report.standing import standings
 from recoilctl.report.standing_figures import shown
 from recoilctl.report.status import parse_status
-from recoilctl.report.verdict import verdict_sentences
+from recoilctl.report.verdict_section import verdict_sentences
 
 
 def _later_failures(results: Mapping[str, Any]) -> list[str]:

@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 from typing import Any, Mapping
 
-from recoilctl.io import write_atomic
+from recoilctl.base.io import write_atomic
 from recoilctl.report.document import render_figures, render_tables
 from recoilctl.report.html_page import render_html
 from recoilctl.report.markdown_page import render_markdown
@@ -20,7 +20,7 @@ def write_report(results: Mapping[str, Any], directory: str | os.PathLike[str], 
                  figures: Mapping[str, bytes] | None = None) -> dict[str, Path]:
     """Write ``report.html``, ``report.md``, ``figures/<name>.png`` and ``tables/<name>.csv``.
 
-    Each file is written atomically (:func:`recoilctl.io.write_atomic`); the figures are
+    Each file is written atomically (:func:`recoilctl.base.io.write_atomic`); the figures are
     rendered once for both reports.
 
     Parameters

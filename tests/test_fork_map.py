@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from recoilctl.executors import fork_map
+from recoilctl.base.executors import fork_map
 
 
 def _scaled(shared, item):
@@ -96,7 +96,7 @@ def test_work_run_in_this_process_runs_blas_on_one_thread_as_a_worker_does():
     import numpy  # noqa: F401 -- loads its OpenBLAS
     from threadpoolctl import threadpool_info, threadpool_limits
 
-    from recoilctl.executors import SerialExecutor
+    from recoilctl.base.executors import SerialExecutor
     with threadpool_limits(2):  # a parent on two BLAS threads, whatever its environment
         before = [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
         assert any(n > 1 for n in before)

@@ -11,9 +11,13 @@ import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SUBPACKAGES = ("recoilctl", "recoilctl.ocp", "recoilctl.linearize", "recoilctl.design",
-               "recoilctl.design.export", "recoilctl.design.kinds", "recoilctl.design.codegen",
-               "recoilctl.validate", "recoilctl.report", "recoilctl.benchmarks")
+SUBPACKAGES = ("recoilctl", "recoilctl.base", "recoilctl.benchmarks", "recoilctl.campaign",
+               "recoilctl.cli", "recoilctl.design", "recoilctl.design.analogy",
+               "recoilctl.design.autopilot", "recoilctl.design.codegen",
+               "recoilctl.design.export", "recoilctl.design.laws", "recoilctl.design.mpc",
+               "recoilctl.job", "recoilctl.linearize", "recoilctl.ocp", "recoilctl.ocp.limit",
+               "recoilctl.ocp.plants", "recoilctl.ocp.recoil", "recoilctl.report",
+               "recoilctl.study", "recoilctl.sweep", "recoilctl.validate")
 
 
 def _wheel(tmp_path: Path) -> Path:

@@ -14,7 +14,7 @@ tests) at a fraction of the cost:
 * A design whose sample is closed-form (:meth:`Controller.sampled
   <recoilctl.design.controller.Controller.sampled>`: PID, PD, state feedback) is stepped for
   every world at once, plant and law in one compiled function per sample
-  (:mod:`recoilctl.validate.compiled`); any other design (the MPC: a QP per step) runs its own
+  (:mod:`recoilctl.validate.compiled_plant`); any other design (the MPC: a QP per step) runs its own
   :meth:`~recoilctl.design.controller.Controller.step` per world and sample, with the plant
   compiled.
 * Measurements are the state at :math:`t_k - \\delta` (the sensor delay, a multiple of
@@ -42,13 +42,12 @@ import casadi as ca
 import numpy as np
 
 from recoilctl.design.controller import Controller
-from recoilctl.ocp.model import PlantModel
-from recoilctl.ocp.recoil import Pulse
-from recoilctl.validate.compiled import CompiledFunction
+from recoilctl.ocp.plants.model import PlantModel
+from recoilctl.ocp.recoil.pulse import Pulse
+from recoilctl.validate.compiled_plant import CompiledFunction
 from recoilctl.validate.disturbance import Shape, force, recoil, unit_pulse
 from recoilctl.validate.rollout import CHUNK, chunk_of, rollout
-from recoilctl.validate.sampling import (Sampler, design_law, limits, reading_time,
-                                         within_limits)
+from recoilctl.validate.sampling import Sampler, design_law, limits, reading_time, within_limits
 from recoilctl.validate.scenario import Scenario, ShotEvent
 from recoilctl.validate.sensing import Draws, Sensing, draws, noisy_angles, sensing
 from recoilctl.validate.trajectory import Trajectory
@@ -72,7 +71,7 @@ class World:
     ----------
     p : numpy.ndarray
         The true plant's parameter vector, in :attr:`PlantModel.p
-        <recoilctl.ocp.model.PlantModel.p>`'s layout.
+        <recoilctl.ocp.plants.model.PlantModel.p>`'s layout.
     scenario : Scenario
         Its start (the true plant's trim), launcher pulse and recoil input, shots, trigger
         jitter, sensor noise and delay, and seed.

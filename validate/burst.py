@@ -19,7 +19,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from recoilctl.design.controller import Controller
-from recoilctl.ocp.model import PlantModel
+from recoilctl.ocp.plants.model import PlantModel
 from recoilctl.validate.batch import BatchError, World, simulate_batch
 from recoilctl.validate.evaluate import Judging
 from recoilctl.validate.metrics import ShotMetrics, shot_metrics

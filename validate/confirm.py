@@ -1,6 +1,6 @@
 """The analogy-tuned gains checked on the nonlinear model (thesis §3.2, step 6's confirmation).
 
-:func:`recoilctl.design.tuning.tune` checks the chosen gains on the linearised channel; here
+:func:`recoilctl.design.analogy.tuning.tune` checks the chosen gains on the linearised channel; here
 one shot of the study's own launcher is simulated on the nonlinear sampled loop and
 Eq. (3.10) is fitted to the response, so the damping the analogy promised is measured where
 it matters.
@@ -13,13 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from recoilctl.design.pid import planar_pid
-from recoilctl.design.tuning import Confirmation, TuningResult
+from recoilctl.design.laws.pid import planar_pid
+from recoilctl.design.analogy.tuning import Confirmation, TuningResult
 from recoilctl.linearize.second_order import SecondOrderFit, fit_least_squares, fit_log_decrement
-from recoilctl.ocp.model import PlantModel
-from recoilctl.ocp.recoil import Pulse
-from recoilctl.ocp.signals import index_of
-from recoilctl.ocp.trim import OperatingPoint
+from recoilctl.ocp.plants.model import PlantModel
+from recoilctl.ocp.recoil.pulse import Pulse
+from recoilctl.ocp.plants.signals import index_of
+from recoilctl.ocp.plants.trim import OperatingPoint
 from recoilctl.validate.scenario import Scenario
 from recoilctl.validate.simulate import simulate
 
@@ -66,11 +66,11 @@ def check_nonlinear(model: PlantModel, op: OperatingPoint, linear: Confirmation,
     model, op : PlantModel, OperatingPoint
         Plant and trim.
     linear : Confirmation
-        The linear check (:func:`recoilctl.design.tuning.confirm`).
+        The linear check (:func:`recoilctl.design.analogy.tuning.confirm`).
     pulse : Pulse
         The launcher's recoil pulse [N over s].
     recoil_input : numpy.ndarray
-        Disturbance per newton of recoil (:func:`recoilctl.ocp.mount.recoil_input`).
+        Disturbance per newton of recoil (:func:`recoilctl.ocp.recoil.mount.recoil_input`).
     """
     channel = linear.channel
     j = index_of(model.disturbances, channel[0])

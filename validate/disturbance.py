@@ -1,7 +1,7 @@
 """The recoil disturbance both simulators apply and record: one pulse's force at an age, and
 the disturbance inputs of every shot.
 
-A shot's pulse :math:`F` (:class:`~recoilctl.ocp.recoil.Pulse`, defined on :math:`[0, T]`)
+A shot's pulse :math:`F` (:class:`~recoilctl.ocp.recoil.pulse.Pulse`, defined on :math:`[0, T]`)
 started at :math:`t_f` pushes with
 
 .. math::
@@ -13,9 +13,9 @@ the instant :math:`t_f + T` (:attr:`ShotEvent.end <recoilctl.validate.scenario.S
 where both integrators cut the pulse; the clipped age gives that instant :math:`F(T)` however
 :math:`t - t_f` rounds (:math:`0.501 - 0.5 > 0.001` in floating point). The batch simulator
 compiles one shape for worlds of different pulses: it evaluates :math:`F` as the shape of unit
-impulse and duration :math:`u` (:meth:`Pulse.unit <recoilctl.ocp.recoil.Pulse.unit>`) at the
+impulse and duration :math:`u` (:meth:`Pulse.unit <recoilctl.ocp.recoil.pulse.Pulse.unit>`) at the
 age :math:`(t - t_f)/T`, scaled by :math:`I/T` (:meth:`Pulse.scaled
-<recoilctl.ocp.recoil.Pulse.scaled>`).
+<recoilctl.ocp.recoil.pulse.Pulse.scaled>`).
 """
 
 from __future__ import annotations
@@ -25,11 +25,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from recoilctl.ocp.recoil import Pulse
+from recoilctl.ocp.recoil.pulse import Pulse
 from recoilctl.validate.scenario import ShotEvent
 
 Shape = tuple[str, tuple[float, ...], tuple[float, ...]]
-"""A pulse's shape alone (:meth:`Pulse.unit <recoilctl.ocp.recoil.Pulse.unit>`)."""
+"""A pulse's shape alone (:meth:`Pulse.unit <recoilctl.ocp.recoil.pulse.Pulse.unit>`)."""
 
 
 def unit_pulse(shape: Shape) -> Pulse:

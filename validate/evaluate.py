@@ -8,9 +8,9 @@ from typing import Any, Mapping
 import numpy as np
 
 from recoilctl.design.controller import Controller
-from recoilctl.ocp.model import PlantModel
+from recoilctl.ocp.plants.model import PlantModel
 from recoilctl.validate.metrics import (Figures, ShotMetrics, Summary, response_summary,
-                                       shot_metrics, summary)
+                                        shot_metrics, summary)
 from recoilctl.validate.pattern import BurstStatistics, burst_statistics
 from recoilctl.validate.scenario import Scenario
 from recoilctl.validate.simulate import simulate

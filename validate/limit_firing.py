@@ -1,5 +1,5 @@
 """The physical limit's firing interval: the shortest interval any controller could sustain
-under the same requirements (:mod:`recoilctl.ocp.station_limit` per interval, the bisection of
+under the same requirements (:mod:`recoilctl.ocp.limit.station_burst` per interval, the bisection of
 :mod:`recoilctl.validate.firing`).
 
 An interval is feasible when IPOPT converges on the station-keeping burst and its optimal
@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from recoilctl.ocp.model import PlantModel
-from recoilctl.ocp.recoil import Pulse
-from recoilctl.ocp.station_limit import BURST_SETTINGS, station_burst
-from recoilctl.ocp.transcription import TranscriptionSettings
-from recoilctl.ocp.trim import OperatingPoint
+from recoilctl.ocp.plants.model import PlantModel
+from recoilctl.ocp.recoil.pulse import Pulse
+from recoilctl.ocp.limit.station_burst import BURST_SETTINGS, station_burst
+from recoilctl.ocp.limit.transcription import TranscriptionSettings
+from recoilctl.ocp.plants.trim import OperatingPoint
 from recoilctl.validate.firing import FiringInterval, FiringSearch, firing_interval
 from recoilctl.validate.requirements import BurstCheck, Requirements, judged
 
@@ -52,7 +52,7 @@ def limit_firing_interval(model: PlantModel, op: OperatingPoint, *, pulse: Pulse
         Node spacing of the OCP [s].
     settings : TranscriptionSettings
         Discretisation and solver options (default
-        :data:`~recoilctl.ocp.station_limit.BURST_SETTINGS`).
+        :data:`~recoilctl.ocp.limit.station_burst.BURST_SETTINGS`).
     """
     r = requirements
 

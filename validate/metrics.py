@@ -22,7 +22,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from recoilctl.ocp.signals import index_of
+from recoilctl.ocp.plants.signals import index_of
 from recoilctl.validate.pointing import directions, elevation_azimuth_deg, off_aim_deg
 from recoilctl.validate.scenario import ShotEvent
 from recoilctl.validate.trajectory import Trajectory

@@ -1,4 +1,5 @@
-"""Replay of the physical-limit manoeuvre (``recoilctl.ocp.limit``) on the nonlinear model."""
+"""Replay of the physical-limit manoeuvre (``recoilctl.ocp.limit.single_shot``) on the nonlinear
+model."""
 
 from __future__ import annotations
 
@@ -6,9 +7,9 @@ import numpy as np
 
 from recoilctl.design.controller import Controller
 from recoilctl.design.gains import GainTable
-from recoilctl.ocp.limit import LimitProblem, LimitSolution
-from recoilctl.ocp.model import PlantModel
-from recoilctl.ocp.trim import OperatingPoint
+from recoilctl.ocp.limit.single_shot import LimitProblem, LimitSolution
+from recoilctl.ocp.plants.model import PlantModel
+from recoilctl.ocp.plants.trim import OperatingPoint
 from recoilctl.validate.scenario import Scenario
 from recoilctl.validate.simulate import simulate
 from recoilctl.validate.trajectory import Trajectory

@@ -22,8 +22,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from recoilctl.ocp.model import PlantModel
-from recoilctl.validate.compiled import CompiledFunction
+from recoilctl.ocp.plants.model import PlantModel
+from recoilctl.validate.compiled_plant import CompiledFunction
 from recoilctl.validate.sampling import clip
 from recoilctl.validate.sensing import corrected
 

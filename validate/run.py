@@ -24,11 +24,11 @@ from recoilctl.design.controller import Controller
 from recoilctl.design.gains import GainTable
 from recoilctl.design.kind import DesignFactory
 from recoilctl.design.stability import UnstableError, require_stable
-from recoilctl.executors import fork_map, one_blas_thread
-from recoilctl.interrupts import stop_if, watching
+from recoilctl.base.executors import fork_map, one_blas_thread
+from recoilctl.base.interrupts import stop_if, watching
 from recoilctl.linearize.linear_model import linearize
-from recoilctl.ocp.model import PlantModel
-from recoilctl.ocp.trim import OperatingPoint
+from recoilctl.ocp.plants.model import PlantModel
+from recoilctl.ocp.plants.trim import OperatingPoint
 from recoilctl.validate.aim_correction import AimCorrection, aim_correction
 from recoilctl.validate.burst import BurstFlight, burst_check
 from recoilctl.validate.evaluate import Evaluation, Judging, Metrics, evaluate
@@ -340,7 +340,7 @@ def validate_designs(model: PlantModel, op: OperatingPoint,
     """Judge every design; each result carries its single-shot trajectory.
 
     With ``workers > 1`` the designs are judged in that many forked local processes
-    (:func:`recoilctl.executors.fork_map`; they are independent, so the results are the same
+    (:func:`recoilctl.base.executors.fork_map`; they are independent, so the results are the same
     as in one process); ``progress`` is then told of each design as it finishes. The results
     keep the order of ``designs``.
     """

@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 
 from recoilctl.design.controller import Controller
-from recoilctl.ocp.model import PlantModel
+from recoilctl.ocp.plants.model import PlantModel
 from recoilctl.validate.sensing import Draws, Sensing, measure
 
 ATTITUDE_LIMIT = np.pi / 2

@@ -8,7 +8,7 @@ from typing import Mapping
 
 import numpy as np
 
-from recoilctl.ocp.recoil import Pulse
+from recoilctl.ocp.recoil.pulse import Pulse
 
 
 @dataclass(frozen=True)
@@ -57,7 +57,7 @@ class Scenario:
         Recoil force–time pulse of every shot [N over s]; None when nothing fires.
     recoil_input : numpy.ndarray
         Disturbance vector per newton of recoil, :math:`d(t) = b\\,R(t)`
-        (:func:`recoilctl.ocp.mount.recoil_input`).
+        (:func:`recoilctl.ocp.recoil.mount.recoil_input`).
     shots : tuple of float
         Commanded shot times [s].
     trigger_jitter : float

@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from recoilctl.ocp.model import PlantModel
+from recoilctl.ocp.plants.model import PlantModel
 from recoilctl.validate.scenario import Scenario
 
 

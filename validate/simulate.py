@@ -25,13 +25,12 @@ import numpy as np
 
 from recoilctl.design.controller import Controller
 from recoilctl.design.evaluator import Evaluator
-from recoilctl.interrupts import stop_if, watching
-from recoilctl.ocp.model import PlantModel
-from recoilctl.ocp.recoil import Pulse
-from recoilctl.ocp.signals import index_of
+from recoilctl.base.interrupts import stop_if, watching
+from recoilctl.ocp.plants.model import PlantModel
+from recoilctl.ocp.recoil.pulse import Pulse
+from recoilctl.ocp.plants.signals import index_of
 from recoilctl.validate.disturbance import force, recoil
-from recoilctl.validate.sampling import (ATTITUDE_LIMIT, Sampler, design_law, limits,
-                                         reading_time)
+from recoilctl.validate.sampling import ATTITUDE_LIMIT, Sampler, design_law, limits, reading_time
 from recoilctl.validate.scenario import Scenario, ShotEvent
 from recoilctl.validate.sensing import draws, sensing
 from recoilctl.validate.trajectory import Trajectory

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from recoilctl.ocp.signals import Signal, index_of
+from recoilctl.ocp.plants.signals import Signal, index_of
 from recoilctl.validate.scenario import ShotEvent
 
 
@@ -42,7 +42,7 @@ class Trajectory:
         Plant, controller kind and rate, solver statistics.
     aim_states : tuple of str
         The plant's states that point the barrel (:attr:`PlantModel.aim
-        <recoilctl.ocp.model.PlantModel.aim>`); empty: the same as ``attitude_states``.
+        <recoilctl.ocp.plants.model.PlantModel.aim>`); empty: the same as ``attitude_states``.
     """
 
     t: np.ndarray

@@ -29,8 +29,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from recoilctl.design.controller import Controller
-from recoilctl.io import write_atomic
-from recoilctl.ocp.model import PlantModel
+from recoilctl.base.io import write_atomic
+from recoilctl.ocp.plants.model import PlantModel
 
 PRECISIONS = {"float64": "double", "float32": "float"}
 """Element type of each precision."""
@@ -179,7 +179,7 @@ def comment_block(controller: Controller, model: PlantModel, *, study_params: Ma
                   title: str, body: Sequence[str]) -> str:
     """The header's opening comment: what the module is, its signals with units, the gains
     and the study's parameters (as the gain tables record them)."""
-    from recoilctl.design.export.document import document, flatten
+    from recoilctl.design.export.gain_document import document, flatten
 
     table = controller.gain_table()
     doc = document(table, study_params)

@@ -16,7 +16,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from recoilctl.design.controller import Controller
-from recoilctl.design.export.document import document, flatten, table_of
+from recoilctl.design.export.gain_document import document, flatten, table_of
 from recoilctl.design.export.toml_format import is_table_array
 from recoilctl.design.gains import MATRIX_ENTRY, ExportError, GainTable, gain_matrices
 

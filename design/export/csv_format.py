@@ -13,8 +13,8 @@ import json
 from typing import Any, Mapping
 
 from recoilctl.design.controller import Controller
-from recoilctl.design.export.document import (ExportedTable, document, flatten, from_document,
-                                              table_of)
+from recoilctl.design.export.gain_document import (ExportedTable, document, flatten, from_document,
+                                                   table_of)
 from recoilctl.design.gains import ExportError, GainTable
 
 CSV_COLUMNS = ("name", "value", "unit", "multiplies")

@@ -1,4 +1,4 @@
-"""JSON gain files: the document of :mod:`~recoilctl.design.export.document` as one object.
+"""JSON gain files: the document of :mod:`~recoilctl.design.export.gain_document` as one object.
 
 Floats are written as Python's shortest round-trip repr (non-finite as ``NaN``,
 ``Infinity``).
@@ -10,7 +10,7 @@ import json
 from typing import Any, Mapping
 
 from recoilctl.design.controller import Controller
-from recoilctl.design.export.document import ExportedTable, document, from_document, table_of
+from recoilctl.design.export.gain_document import ExportedTable, document, from_document, table_of
 from recoilctl.design.gains import ExportError, GainTable
 
 

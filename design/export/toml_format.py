@@ -11,7 +11,8 @@ import tomllib
 from typing import Any, Mapping
 
 from recoilctl.design.controller import Controller
-from recoilctl.design.export.document import WORD, ExportedTable, document, from_document, table_of
+from recoilctl.design.export.gain_document import (WORD, ExportedTable, document, from_document,
+                                                   table_of)
 from recoilctl.design.gains import ExportError, GainTable
 
 

@@ -9,8 +9,8 @@ import pytest
 from recoilctl.benchmarks.mpc_checks import qp_objective, reference_solution
 from recoilctl.benchmarks.mpc_cvxpy import CvxpyMPC
 from recoilctl.benchmarks.mpc_problems import problems
-from recoilctl.design.mpc import mpc
-from recoilctl.ocp.qp import condense
+from recoilctl.design.mpc.mpc_design import mpc
+from recoilctl.design.mpc.qp import condense
 
 
 @pytest.fixture(scope="module")

@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from recoilctl import campaign
-from recoilctl.cli import main
-from recoilctl.distributions import Distribution, DistributionError, draw, parse
-from recoilctl.executors import executor
-from recoilctl.spreads import default_spreads
-from recoilctl.study import StudyError, load_study
+from recoilctl.campaign import monte_carlo as campaign
+from recoilctl.cli.command_line import main
+from recoilctl.study.distributions import Distribution, DistributionError, draw, parse
+from recoilctl.base.executors import executor
+from recoilctl.study.spreads import default_spreads
+from recoilctl.study.study_file import StudyError, load_study
 
 SHORT = ("scenario.t_end=1.0", "scenario.shots=[0.5]")
 
@@ -80,8 +80,8 @@ def test_a_campaigns_designs_plan_the_trigger_latency_it_draws():
 
 
 def _plant(study):
-    from recoilctl.build import build_plant
-    from recoilctl.ocp.trim import operating_point
+    from recoilctl.study.build import build_plant
+    from recoilctl.ocp.plants.trim import operating_point
     model = build_plant(study)
     return model, operating_point(model)
 

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from recoilctl.cli import main
+from recoilctl.cli.command_line import main
 
 
 def run(capsys, *argv):
@@ -19,7 +19,8 @@ def run(capsys, *argv):
 
 
 def test_entry_point_prints_json_for_the_default_study():
-    proc = subprocess.run([sys.executable, "-m", "recoilctl.cli", "linearize", "--json"],
+    proc = subprocess.run([sys.executable, "-m", "recoilctl.cli.command_line", "linearize",
+                           "--json"],
                           capture_output=True, text=True, timeout=300, check=True)
     doc = json.loads(proc.stdout)
     assert doc["plant"] == "planar3dof"

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from recoilctl.cli import main
+from recoilctl.cli.command_line import main
 
 CORPUS = Path(__file__).parent / "malformed"
 

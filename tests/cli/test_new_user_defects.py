@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from recoilctl.cli import main
-from recoilctl.study import DEFAULT_RATE_HZ, StudyError, load_study
+from recoilctl.cli.command_line import main
+from recoilctl.study.study_file import DEFAULT_RATE_HZ, StudyError, load_study
 
 
 def run(capsys, *argv):

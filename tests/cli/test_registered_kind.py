@@ -10,16 +10,16 @@ import json
 import numpy as np
 import pytest
 
-from recoilctl.build import build_controller, build_plant
-from recoilctl.cli import main
+from recoilctl.study.build import build_controller, build_plant
+from recoilctl.cli.command_line import main
 from recoilctl.design import registry
 from recoilctl.design.export import read_json, rebuild
 from recoilctl.design.kind import CandidateBase, DesignKind, DesignSpec, Option, number
-from recoilctl.design.kinds.lqr import rebuild_state_feedback
-from recoilctl.design.lqr import default_weights, lqr, state_feedback
+from recoilctl.design.laws.lqr_kind import rebuild_state_feedback
+from recoilctl.design.laws.lqr import default_weights, lqr, state_feedback
 from recoilctl.linearize import linearize
-from recoilctl.ocp.trim import operating_point
-from recoilctl.study import StudyError, load_study
+from recoilctl.ocp.plants.trim import operating_point
+from recoilctl.study.study_file import StudyError, load_study
 
 NAME = "lqr-stiff"
 

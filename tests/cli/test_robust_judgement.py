@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from recoilctl import campaign, robustness
-from recoilctl.ocp import planar3dof
-from recoilctl.study import load_study
+from recoilctl.campaign import monte_carlo as campaign, robustness
+from recoilctl.ocp.plants import planar3dof
+from recoilctl.study.study_file import load_study
 from recoilctl.validate.evaluate import judge
 from recoilctl.validate.metrics import shot_metrics
 from recoilctl.validate.requirements import Requirements, check

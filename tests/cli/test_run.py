@@ -1,6 +1,6 @@
 """The main job: one reduced run of the default study (``--quick``, to stay within CI time) and
 the records, exports and report it leaves behind. The job is called through its own module
-(:mod:`recoilctl.pipeline`, :mod:`recoilctl.records`), no CLI internals."""
+(:mod:`recoilctl.job.pipeline`, :mod:`recoilctl.job.run_folder`), no CLI internals."""
 
 from __future__ import annotations
 
@@ -10,13 +10,14 @@ import re
 import numpy as np
 import pytest
 
-from recoilctl import cli, pipeline
-from recoilctl.build import build_judging, build_plant, design_candidates
+from recoilctl.cli import command_line as cli
+from recoilctl.job import pipeline
+from recoilctl.study.build import build_judging, build_plant, design_candidates
 from recoilctl.design.export import read_csv, read_json, read_toml, rebuild
-from recoilctl.ocp.trim import operating_point
-from recoilctl.records import write_run
+from recoilctl.ocp.plants.trim import operating_point
+from recoilctl.job.run_folder import write_run
 from recoilctl.report import comparison_rows
-from recoilctl.study import load_study, study_as_dict
+from recoilctl.study.study_file import load_study, study_as_dict
 from recoilctl.validate.run import validate_designs
 
 FILES = ("results.json", "metrics.json", "study.json", "versions.json", "report.html",

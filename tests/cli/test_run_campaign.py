@@ -8,12 +8,12 @@ import json
 import numpy as np
 import pytest
 
-from recoilctl import campaign, robustness
-from recoilctl.cli import main
+from recoilctl.campaign import monte_carlo as campaign, robustness
+from recoilctl.cli.command_line import main
 from recoilctl.report.blocks import Figure, Table
-from recoilctl.report.robustness import robustness_blocks
+from recoilctl.report.robustness_section import robustness_blocks
 from recoilctl.report.robustness_figures import robustness_figure
-from recoilctl.study import load_study
+from recoilctl.study.study_file import load_study
 from recoilctl.validate.requirements import sample_check
 
 SHORT = ("scenario.t_end=1.5", "scenario.shots=[0.5]")

@@ -11,15 +11,15 @@ from pathlib import Path
 import pytest
 from scipy.stats import norm
 
-from recoilctl import campaign
-from recoilctl.autopilot import study_design
-from recoilctl.build import build_plant, build_scenario, design_spec, export_params
-from recoilctl.cli import main
+from recoilctl.campaign import monte_carlo as campaign
+from recoilctl.job.autopilot_verbs import study_design
+from recoilctl.study.build import build_plant, build_scenario, design_spec, export_params
+from recoilctl.cli.command_line import main
 from recoilctl.design.export import c_identifier, export_all
-from recoilctl.distributions import PLANNED_MASS
-from recoilctl.ocp.trim import operating_point
-from recoilctl.pipeline import recorded_plan
-from recoilctl.study import load_study
+from recoilctl.study.distributions import PLANNED_MASS
+from recoilctl.ocp.plants.trim import operating_point
+from recoilctl.job.pipeline import recorded_plan
+from recoilctl.study.study_file import load_study
 from recoilctl.validate.shot_plan import ShotPlan, shot_plan
 
 SETTINGS = ("controller.kind=lqr", "scenario.trigger_latency=0.003",

@@ -12,19 +12,19 @@ from pathlib import Path
 
 import pytest
 
-from recoilctl import choices, cli
+from recoilctl.cli import choices, command_line as cli
 
 ROOT = Path(__file__).resolve().parents[2]
 COLUMNS = "100"
 
 HEAVY = ("casadi", "control", "scipy.signal", "matplotlib", "recoilctl.ocp",
          "recoilctl.linearize", "recoilctl.design", "recoilctl.validate", "recoilctl.report",
-         "recoilctl.benchmarks", "recoilctl.commands", "recoilctl.executors")
+         "recoilctl.benchmarks", "recoilctl.cli.commands", "recoilctl.base.executors")
 """Modules (with their submodules) that parsing a command line must not import."""
 
 HELP_EVERY_VERB = """
 import contextlib, io, json, sys
-from recoilctl import cli, launch
+from recoilctl.cli import launch
 
 helps = {}
 for argv in [[]] + [[verb] for verb in sys.argv[1:]]:
@@ -83,8 +83,8 @@ def test_help_is_the_parsers_with_the_stages_imported(fresh):
 def test_the_written_out_words_are_their_sources():
     from recoilctl.benchmarks.verb import BENCHMARKS
     from recoilctl.design import registry
-    from recoilctl.executors import EXECUTORS
-    from recoilctl.pipeline import QUICK
+    from recoilctl.base.executors import EXECUTORS
+    from recoilctl.job.pipeline import QUICK
 
     assert choices.KINDS == registry.names()
     assert choices.EXECUTORS == EXECUTORS
@@ -96,12 +96,12 @@ def test_the_user_errors_are_the_stages_bad_input_errors():
     from recoilctl.design.codegen import CodegenError
     from recoilctl.design.controller import ControllerError
     from recoilctl.design.stability import UnstableError
-    from recoilctl.design.tuning import TuningError
-    from recoilctl.executors import ExecutorError
-    from recoilctl.ocp.params import ParameterError
-    from recoilctl.ocp.recoil import RecoilError
-    from recoilctl.ocp.trim import TrimError
-    from recoilctl.study import StudyError
+    from recoilctl.design.analogy.tuning import TuningError
+    from recoilctl.base.executors import ExecutorError
+    from recoilctl.ocp.plants.params import ParameterError
+    from recoilctl.ocp.recoil.pulse import RecoilError
+    from recoilctl.ocp.plants.trim import TrimError
+    from recoilctl.study.study_file import StudyError
 
     assert set(cli._user_errors()) == {StudyError, ParameterError, TrimError, ControllerError,
                                        RecoilError, UnstableError, TuningError, CodegenError,
@@ -109,7 +109,7 @@ def test_the_user_errors_are_the_stages_bad_input_errors():
 
 
 def test_every_verb_has_its_command_and_an_interrupt_stops_before_it():
-    from recoilctl import commands
+    from recoilctl.cli import commands
 
     for name in verbs(cli.build_parser()):
         command = cli._command(name, lambda: False)

@@ -8,8 +8,8 @@ import re
 import numpy as np
 import pytest
 
-from recoilctl.ocp.planar3dof import Planar3DofParams
-from recoilctl.study import StudyError, load_study
+from recoilctl.ocp.plants.planar3dof import Planar3DofParams
+from recoilctl.study.study_file import StudyError, load_study
 
 
 def test_default_study_restates_the_documented_plant_defaults():
@@ -105,8 +105,8 @@ def test_bad_scenarios_name_the_key(tmp_path, text, message):
 
 
 def test_build_scenario_applies_initial_state_and_launcher(tmp_path):
-    from recoilctl.ocp.trim import operating_point
-    from recoilctl.build import build_controller, build_plant, build_scenario
+    from recoilctl.ocp.plants.trim import operating_point
+    from recoilctl.study.build import build_controller, build_plant, build_scenario
 
     study = _study(tmp_path, "initial = {theta_dot = 1.745}\ntrigger_jitter = 0.002\n",
                    '[controller]\nkind = "pid"\nrate_hz = 500\nsaturate = true\n'
@@ -123,8 +123,8 @@ def test_build_scenario_applies_initial_state_and_launcher(tmp_path):
 
 
 def test_state_feedback_designs_from_the_study(tmp_path):
-    from recoilctl.ocp.trim import operating_point
-    from recoilctl.build import build_controller, build_plant
+    from recoilctl.ocp.plants.trim import operating_point
+    from recoilctl.study.build import build_controller, build_plant
 
     lqr_study = load_study(None, ("controller.gains={}", "controller.kind=lqr",
                                   'controller.integral=["x"]',
@@ -157,8 +157,8 @@ def test_state_feedback_designs_from_the_study(tmp_path):
      "controller.gains.kp_theta: kind 'lqr' takes no gains"),
 ])
 def test_bad_state_feedback_settings(settings, message):
-    from recoilctl.ocp.trim import operating_point
-    from recoilctl.build import build_controller, build_plant
+    from recoilctl.ocp.plants.trim import operating_point
+    from recoilctl.study.build import build_controller, build_plant
 
     with pytest.raises(StudyError, match=re.escape(message)):
         study = load_study(None, settings)

@@ -12,15 +12,15 @@ import re
 import numpy as np
 import pytest
 
-from recoilctl import campaign
-from recoilctl.build import build_plant
-from recoilctl.cli import main
+from recoilctl.campaign import monte_carlo as campaign
+from recoilctl.study.build import build_plant
+from recoilctl.cli.command_line import main
 from recoilctl.design.rebuild import rebuild
-from recoilctl.pareto import pareto_front
-from recoilctl.study import StudyError, load_study
-from recoilctl.sweep import judge_point
-from recoilctl.sweep_space import Point, latin_hypercube, parse_range, parse_values
-from recoilctl.verbs import simulate_report
+from recoilctl.sweep.pareto import pareto_front
+from recoilctl.study.study_file import StudyError, load_study
+from recoilctl.sweep.points import judge_point
+from recoilctl.sweep.space import Point, latin_hypercube, parse_range, parse_values
+from recoilctl.job.verbs import simulate_report
 
 SHORT = ("scenario.t_end=1.0", "scenario.shots=[0.5]")
 

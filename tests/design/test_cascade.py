@@ -10,17 +10,17 @@ import math
 import numpy as np
 import pytest
 
-from recoilctl.build import build_controller, build_plant, design_candidates, kick
-from recoilctl.design.allocation import airframe, px4_normalised_mix, wrench_matrix
-from recoilctl.design.cascade import CascadeSettings, cascade
-from recoilctl.design.cascade_map import AxisLaw, TorqueAttitude, to_cascade, torque_attitude
+from recoilctl.study.build import build_controller, build_plant, design_candidates, kick
+from recoilctl.design.autopilot.allocation import airframe, px4_normalised_mix, wrench_matrix
+from recoilctl.design.autopilot.cascade import CascadeSettings, cascade
+from recoilctl.design.autopilot.mapping import AxisLaw, TorqueAttitude, to_cascade, torque_attitude
 from recoilctl.design.kind import CandidateBase
-from recoilctl.design.kinds import cascade_ff
-from recoilctl.design.pid import planar_pid
+from recoilctl.design.autopilot import cascade_ff_kind as cascade_ff
+from recoilctl.design.laws.pid import planar_pid
 from recoilctl.design.stability import require_stable
 from recoilctl.linearize import linearize
-from recoilctl.ocp.trim import operating_point
-from recoilctl.study import load_study
+from recoilctl.ocp.plants.trim import operating_point
+from recoilctl.study.study_file import load_study
 
 QUAD = "tests/cli/studies/quad3d_pd.toml"
 

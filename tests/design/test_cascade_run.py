@@ -11,13 +11,13 @@ import json
 import numpy as np
 import pytest
 
-from recoilctl.build import build_plant
-from recoilctl.cli import main
-from recoilctl.design.autopilot_ranges import check_ranges
+from recoilctl.study.build import build_plant
+from recoilctl.cli.command_line import main
+from recoilctl.design.autopilot.ranges import check_ranges
 from recoilctl.design.export import read_json, rebuild
-from recoilctl.design.export.ardupilot_params import from_ardupilot
-from recoilctl.design.export.px4_params import from_qgc
-from recoilctl.study import load_study
+from recoilctl.design.autopilot.ardupilot_params import from_ardupilot
+from recoilctl.design.autopilot.px4_params import from_qgc
+from recoilctl.study.study_file import load_study
 
 
 @pytest.fixture(scope="module")

@@ -8,20 +8,20 @@ import subprocess
 import numpy as np
 import pytest
 
-from recoilctl.build import build_controller, build_plant, build_scenario, export_params
-from recoilctl.cli import main
+from recoilctl.study.build import build_controller, build_plant, build_scenario, export_params
+from recoilctl.cli.command_line import main
 from recoilctl.design import registry
 from recoilctl.design.codegen import (STRICT_FLAGS, CodegenError, CompiledController,
                                       ShadowedController, generate_code, run_sanitized)
-from recoilctl.design.codegen.compiled import compiler
-from recoilctl.design.codegen.mpc import generate, layout_of
+from recoilctl.design.codegen.c_harness import compiler
+from recoilctl.design.mpc.mpc_c import generate, layout_of
 from recoilctl.design.export import export_all
 from recoilctl.design.kind import DesignKind
-from recoilctl.design.kinds.place import damped_poles
-from recoilctl.design.mpc import mpc
-from recoilctl.design.place import place
-from recoilctl.ocp.trim import operating_point
-from recoilctl.study import load_study
+from recoilctl.design.laws.place_kind import damped_poles
+from recoilctl.design.mpc.mpc_design import mpc
+from recoilctl.design.laws.place import place
+from recoilctl.ocp.plants.trim import operating_point
+from recoilctl.study.study_file import load_study
 from recoilctl.validate.evaluate import evaluate
 
 SHORT = ("scenario.t_end=0.65",)

@@ -7,11 +7,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from recoilctl.build import build_judging, build_plant, design_candidates, export_params
+from recoilctl.study.build import build_judging, build_plant, design_candidates, export_params
 from recoilctl.design.codegen import CompiledController, ShadowedController, generate_code
-from recoilctl.ocp.trim import operating_point
-from recoilctl.pipeline import run_scenarios
-from recoilctl.study import load_study
+from recoilctl.ocp.plants.trim import operating_point
+from recoilctl.job.pipeline import run_scenarios
+from recoilctl.study.study_file import load_study
 from recoilctl.validate.evaluate import evaluate
 
 

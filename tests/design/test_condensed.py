@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from recoilctl.design import condensed as store
-from recoilctl.ocp.qp import PreviewQP, condense, prediction
+from recoilctl.design.mpc import condensed as store
+from recoilctl.design.mpc.qp import PreviewQP, condense, prediction
 
 
 def qp_of(seed: int) -> PreviewQP:

@@ -19,13 +19,12 @@ from hypothesis import strategies as st
 
 from recoilctl.design import export
 from recoilctl.design.export import (ExportError, export_all, from_csv, from_json, from_toml,
-                                     gain_matrices, read_csv, read_json, read_toml, rebuild,
-                                     to_csv, to_header, to_json, to_toml, write_header,
-                                     write_json)
+                                     gain_matrices, read_csv, read_json, read_toml, rebuild, to_csv,
+                                     to_header, to_json, to_toml, write_header, write_json)
 from recoilctl.design.gains import Gain, GainTable
-from recoilctl.ocp.trim import operating_point
-from recoilctl.build import build_controller, build_plant
-from recoilctl.study import load_study
+from recoilctl.ocp.plants.trim import operating_point
+from recoilctl.study.build import build_controller, build_plant
+from recoilctl.study.study_file import load_study
 
 STUDIES = Path(__file__).resolve().parents[1] / "cli" / "studies"
 OVERRIDES = {
@@ -231,10 +230,10 @@ def test_header_names_are_sanitised_and_collisions_rejected(tmp_path):
 
 
 def test_mpc_exports_weights_horizon_bounds_and_qp_matrices(tmp_path):
-    mpc_module = pytest.importorskip("recoilctl.design.mpc")
-    from recoilctl.ocp import planar3dof
-    from recoilctl.ocp.launcher import preset
-    from recoilctl.ocp.mount import recoil_input
+    mpc_module = pytest.importorskip("recoilctl.design.mpc.mpc_design")
+    from recoilctl.ocp.plants import planar3dof
+    from recoilctl.ocp.recoil.launcher import preset
+    from recoilctl.ocp.recoil.mount import recoil_input
 
     model = planar3dof.build()
     op = operating_point(model)
@@ -304,7 +303,7 @@ def test_failing_serialiser_writes_nothing(designs, tmp_path, monkeypatch):
     def broken(*args, **kwargs):
         raise RuntimeError("serialiser failed")
 
-    monkeypatch.setattr(export.files, "to_toml", broken)  # export_all renders through files
+    monkeypatch.setattr(export.gain_files, "to_toml", broken)  # export_all renders through it
     with pytest.raises(RuntimeError, match="serialiser failed"):
         export_all(ctrl, tmp_path / "old", name="pid", study_params=params)
     assert {p: p.read_bytes() for p in (tmp_path / "old").iterdir()} == before

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from recoilctl.design.cascade import CascadeSettings, cascade
-from recoilctl.ocp import planar3dof, quad3d
-from recoilctl.ocp.trim import operating_point
+from recoilctl.design.autopilot.cascade import CascadeSettings, cascade
+from recoilctl.ocp.plants import planar3dof, quad3d
+from recoilctl.ocp.plants.trim import operating_point
 
 RATE_HZ = 250.0
 DT = 1.0 / RATE_HZ

@@ -12,15 +12,15 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from recoilctl.design.cascade import CascadeSettings, FeedForward, cascade
-from recoilctl.design.feedforward import (feedforward_profile, nominal_manoeuvre, played,
-                                          profile_csv)
-from recoilctl.design.lqr import default_weights, lqr
+from recoilctl.design.autopilot.cascade import CascadeSettings, FeedForward, cascade
+from recoilctl.design.autopilot.feedforward import (feedforward_profile, nominal_manoeuvre, played,
+                                                    profile_csv)
+from recoilctl.design.laws.lqr import default_weights, lqr
 from recoilctl.linearize.linear_model import linearize
-from recoilctl.ocp import planar3dof
-from recoilctl.ocp.mount import recoil_input
-from recoilctl.ocp.recoil import pulse
-from recoilctl.ocp.trim import operating_point
+from recoilctl.ocp.plants import planar3dof
+from recoilctl.ocp.recoil.mount import recoil_input
+from recoilctl.ocp.recoil.pulse import pulse
+from recoilctl.ocp.plants.trim import operating_point
 
 RATE_HZ = 250.0
 DT = 1.0 / RATE_HZ

@@ -11,10 +11,10 @@ import math
 import numpy as np
 from scipy.linalg import expm, solve_continuous_are, solve_discrete_are
 
-from recoilctl.design.lqr import lqr
+from recoilctl.design.laws.lqr import lqr
 from recoilctl.linearize.linear_model import linearize
-from recoilctl.ocp import planar3dof
-from recoilctl.ocp.trim import operating_point
+from recoilctl.ocp.plants import planar3dof
+from recoilctl.ocp.plants.trim import operating_point
 
 RATE_HZ = 250.0
 MODEL = planar3dof.build()

@@ -9,9 +9,9 @@ import math
 
 import numpy as np
 
-from recoilctl.design.pd import quad_pd
-from recoilctl.ocp import quad3d
-from recoilctl.ocp.trim import operating_point
+from recoilctl.design.laws.pd import quad_pd
+from recoilctl.ocp.plants import quad3d
+from recoilctl.ocp.plants.trim import operating_point
 
 P = quad3d.Quad3dParams()
 MODEL = quad3d.build(P)

@@ -10,9 +10,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from recoilctl.design.pid import PIDSettings, planar_pid
-from recoilctl.ocp import planar3dof
-from recoilctl.ocp.trim import operating_point
+from recoilctl.design.laws.pid import PIDSettings, planar_pid
+from recoilctl.ocp.plants import planar3dof
+from recoilctl.ocp.plants.trim import operating_point
 
 RATE_HZ = 250.0
 L1, L2 = 0.11, 0.14  # unequal arms [m], so that swapping them shows

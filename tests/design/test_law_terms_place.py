@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from recoilctl.design.place import place
+from recoilctl.design.laws.place import place
 from recoilctl.linearize.linear_model import linearize
-from recoilctl.ocp import planar3dof
-from recoilctl.ocp.trim import operating_point
+from recoilctl.ocp.plants import planar3dof
+from recoilctl.ocp.plants.trim import operating_point
 
 RATE_HZ = 250.0
 MODEL = planar3dof.build()

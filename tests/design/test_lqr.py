@@ -15,17 +15,17 @@ from hypothesis import strategies as st
 from scipy.linalg import solve_discrete_are
 
 from recoilctl.design.controller import ControllerError
-from recoilctl.design.lqr import BRYSON_THRUST, default_weights, lqr
+from recoilctl.design.laws.lqr import BRYSON_THRUST, default_weights, lqr
 from recoilctl.linearize.discretize import discretize
 from recoilctl.linearize.linear_model import linearize
-from recoilctl.ocp import planar3dof, quad3d
-from recoilctl.ocp.model import PlantModel, assemble, parameter_symbols
-from recoilctl.ocp.params import param
-from recoilctl.ocp.recoil import pulse
-from recoilctl.ocp.signals import Signal
-from recoilctl.ocp.trim import operating_point
-from recoilctl.build import build_controller, build_judging, build_plant, build_scenario
-from recoilctl.study import load_study
+from recoilctl.ocp.plants import planar3dof, quad3d
+from recoilctl.ocp.plants.model import PlantModel, assemble, parameter_symbols
+from recoilctl.ocp.plants.params import param
+from recoilctl.ocp.recoil.pulse import pulse
+from recoilctl.ocp.plants.signals import Signal
+from recoilctl.ocp.plants.trim import operating_point
+from recoilctl.study.build import build_controller, build_judging, build_plant, build_scenario
+from recoilctl.study.study_file import load_study
 from recoilctl.validate.evaluate import evaluate
 from recoilctl.validate.scenario import Scenario
 from recoilctl.validate.simulate import simulate

@@ -10,16 +10,16 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from recoilctl.design.box_qp import solve_box_qp
+from recoilctl.design.mpc.box_qp import solve_box_qp
 from recoilctl.design.controller import ControllerError
-from recoilctl.design.lqr import lqr
-from recoilctl.design.mpc import MPCWeights, mpc, mpc_weights
-from recoilctl.ocp import planar3dof, quad3d
-from recoilctl.ocp.launcher import preset
-from recoilctl.ocp.mount import recoil_input
-from recoilctl.ocp.qp import PreviewQP, condense
-from recoilctl.ocp.qp_reference import solve_cvxpy
-from recoilctl.ocp.trim import operating_point
+from recoilctl.design.laws.lqr import lqr
+from recoilctl.design.mpc.mpc_design import MPCWeights, mpc, mpc_weights
+from recoilctl.ocp.plants import planar3dof, quad3d
+from recoilctl.ocp.recoil.launcher import preset
+from recoilctl.ocp.recoil.mount import recoil_input
+from recoilctl.design.mpc.qp import PreviewQP, condense
+from recoilctl.design.mpc.qp_reference import solve_cvxpy
+from recoilctl.ocp.plants.trim import operating_point
 from recoilctl.validate.evaluate import evaluate
 from recoilctl.validate.scenario import Scenario
 

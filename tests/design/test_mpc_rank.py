@@ -1,5 +1,6 @@
-"""The MPC's phases as rank updates of the no-shot QP (:mod:`recoilctl.design.mpc_rank`),
-against each phase's Hessian as :func:`recoilctl.ocp.qp.condense` forms it, solved by LAPACK."""
+"""The MPC's phases as rank updates of the no-shot QP (:mod:`recoilctl.design.mpc.low_rank`),
+against each phase's Hessian as :func:`recoilctl.design.mpc.qp.condense` forms it, solved by
+LAPACK."""
 
 from __future__ import annotations
 
@@ -8,14 +9,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from recoilctl.build import build_plant
-from recoilctl.design.mpc import mpc
-from recoilctl.design.mpc_rank import RankUpdateError, rank_updates
-from recoilctl.ocp import quad3d
-from recoilctl.ocp.mount import recoil_input
-from recoilctl.ocp.qp import condense, prediction
-from recoilctl.ocp.trim import operating_point
-from recoilctl.study import load_study
+from recoilctl.study.build import build_plant
+from recoilctl.design.mpc.mpc_design import mpc
+from recoilctl.design.mpc.low_rank import RankUpdateError, rank_updates
+from recoilctl.ocp.plants import quad3d
+from recoilctl.ocp.recoil.mount import recoil_input
+from recoilctl.design.mpc.qp import condense, prediction
+from recoilctl.ocp.plants.trim import operating_point
+from recoilctl.study.study_file import load_study
 
 RATE_HZ = 250.0
 SHOT_S = 0.5

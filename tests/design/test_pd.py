@@ -12,11 +12,11 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from recoilctl.design.controller import ControllerError
-from recoilctl.design.pd import quad_pd
+from recoilctl.design.laws.pd import quad_pd
 from recoilctl.linearize import linearize
-from recoilctl.ocp import planar3dof, quad3d
-from recoilctl.ocp.recoil import pulse
-from recoilctl.ocp.trim import operating_point
+from recoilctl.ocp.plants import planar3dof, quad3d
+from recoilctl.ocp.recoil.pulse import pulse
+from recoilctl.ocp.plants.trim import operating_point
 from recoilctl.validate.scenario import Scenario
 from recoilctl.validate.simulate import simulate
 

@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 
 from recoilctl.design.controller import ControllerError
-from recoilctl.design.place import place
+from recoilctl.design.laws.place import place
 from recoilctl.linearize.discretize import discretize
 from recoilctl.linearize.linear_model import linearize
-from recoilctl.ocp import planar3dof, quad3d
-from recoilctl.ocp.model import PlantModel, assemble, parameter_symbols
-from recoilctl.ocp.params import param
-from recoilctl.ocp.signals import Signal
-from recoilctl.ocp.trim import operating_point
+from recoilctl.ocp.plants import planar3dof, quad3d
+from recoilctl.ocp.plants.model import PlantModel, assemble, parameter_symbols
+from recoilctl.ocp.plants.params import param
+from recoilctl.ocp.plants.signals import Signal
+from recoilctl.ocp.plants.trim import operating_point
 
 RATE_HZ = 250.0
 PLANAR = planar3dof.build()
@@ -180,9 +180,9 @@ def test_a_placement_that_misses_its_poles_is_refused():
     """rig2d at the Bryson LQR's poles damped to 0.7 (the main job's target): scipy returns a
     gain whose closed loop is far from the target (relative error ~80), which must not be
     passed off as a placement."""
-    from recoilctl.design.kinds.lqr import bryson
-    from recoilctl.design.kinds.place import damped_poles
-    from recoilctl.ocp import rig2d
+    from recoilctl.design.laws.lqr_kind import bryson
+    from recoilctl.design.laws.place_kind import damped_poles
+    from recoilctl.ocp.plants import rig2d
 
     model = rig2d.build(rig2d.Rig2dParams())
     op = operating_point(model)

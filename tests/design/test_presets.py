@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from recoilctl.design.controller import ControllerError
-from recoilctl.design.presets import (PRESETS, THESIS_CONFIGURATIONS, preset_gains,
-                                      reference_gains)
+from recoilctl.design.laws.presets import (PRESETS, THESIS_CONFIGURATIONS, preset_gains,
+                                           reference_gains)
 
 REF = {"kp_theta": 2.0, "kd_theta": 0.5, "ki_theta": 1.0, "kp_x": 0.4, "kd_x": 0.3,
        "kp_y": 19.6}

@@ -5,15 +5,13 @@ import json
 import numpy as np
 import pytest
 
-from recoilctl.design.pid import planar_pid
-from recoilctl.design.sweep import (channel_modes, closed_loop_basis, impulse_responses,
-                                    sweep)
-from recoilctl.design.tuning import (TuningError, confirm, fit_relationship, pick_gains,
-                                     tune)
+from recoilctl.design.laws.pid import planar_pid
+from recoilctl.design.analogy.grid import channel_modes, closed_loop_basis, impulse_responses, sweep
+from recoilctl.design.analogy.tuning import TuningError, confirm, fit_relationship, pick_gains, tune
 from recoilctl.linearize import dominant_pair, fit_log_decrement, impulse, linearize
 from recoilctl.linearize.transfer import transfer_matrix
-from recoilctl.ocp import planar3dof as P
-from recoilctl.ocp.trim import operating_point
+from recoilctl.ocp.plants import planar3dof as P
+from recoilctl.ocp.plants.trim import operating_point
 
 STUDY_GAINS = dict(kp_theta=2.1, kd_theta=0.42, kp_x=0.48, kd_x=0.51, kp_y=19.6, kd_y=10.5)
 HEIGHT_ONLY = dict(kp_y=19.6, kd_y=10.5)

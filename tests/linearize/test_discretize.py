@@ -9,9 +9,9 @@ from scipy.linalg import expm
 
 from recoilctl.linearize.discretize import discretize
 from recoilctl.linearize.linear_model import LinearModel, linearize
-from recoilctl.ocp import planar3dof
-from recoilctl.ocp.signals import Signal, names
-from recoilctl.ocp.trim import OperatingPoint, operating_point
+from recoilctl.ocp.plants import planar3dof
+from recoilctl.ocp.plants.signals import Signal, names
+from recoilctl.ocp.plants.trim import OperatingPoint, operating_point
 
 PLANAR = planar3dof.build()
 PLANAR_LIN = linearize(PLANAR, operating_point(PLANAR))

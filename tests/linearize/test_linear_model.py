@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from recoilctl.linearize.linear_model import linearize
-from recoilctl.ocp import planar3dof as P
-from recoilctl.ocp.model import PlantModel, assemble, parameter_symbols
-from recoilctl.ocp.params import param
-from recoilctl.ocp.signals import Signal, names
-from recoilctl.ocp.trim import operating_point
+from recoilctl.ocp.plants import planar3dof as P
+from recoilctl.ocp.plants.model import PlantModel, assemble, parameter_symbols
+from recoilctl.ocp.plants.params import param
+from recoilctl.ocp.plants.signals import Signal, names
+from recoilctl.ocp.plants.trim import operating_point
 
 
 @dataclass(frozen=True)

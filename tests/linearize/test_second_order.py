@@ -7,10 +7,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from recoilctl.linearize.second_order import (FitError, SecondOrderFit, dominant_pair,
-                                              fit_least_squares, fit_log_decrement,
-                                              second_order, time_grid)
+                                              fit_least_squares, fit_log_decrement, second_order,
+                                              time_grid)
 from recoilctl.linearize.transfer import Polynomials, TransferEntry
-from recoilctl.ocp.signals import Signal
+from recoilctl.ocp.plants.signals import Signal
 
 U = Signal("u", "N", "test input")
 Y = Signal("y", "m", "test output")
@@ -137,11 +137,11 @@ def test_time_grid_covers_eight_slow_time_constants_and_two_periods():
 
 
 def test_time_grid_is_bounded_for_a_pair_just_below_critical_damping():
-    from recoilctl.design.pid import planar_pid
+    from recoilctl.design.laws.pid import planar_pid
     from recoilctl.linearize import linearize, transfer_matrix
     from recoilctl.linearize.second_order import second_order, time_grid
-    from recoilctl.ocp import planar3dof
-    from recoilctl.ocp.trim import operating_point
+    from recoilctl.ocp.plants import planar3dof
+    from recoilctl.ocp.plants.trim import operating_point
 
     model = planar3dof.build(planar3dof.Planar3DofParams(tau_motor=0.0))
     op = operating_point(model)

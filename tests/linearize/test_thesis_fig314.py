@@ -13,12 +13,12 @@ gains below; the label is a misprint (tau -> x has relative degree 4, the printe
 import numpy as np
 import pytest
 
-from recoilctl.design.pid import planar_pid
+from recoilctl.design.laws.pid import planar_pid
 from recoilctl.linearize.linear_model import linearize
 from recoilctl.linearize.second_order import dominant_pair, second_order
 from recoilctl.linearize.transfer import transfer_matrix
-from recoilctl.ocp import planar3dof as P
-from recoilctl.ocp.trim import operating_point
+from recoilctl.ocp.plants import planar3dof as P
+from recoilctl.ocp.plants.trim import operating_point
 
 PRINTED_NUM = (0.1, 0.4905, 0.981, 0.0, 0.0)
 PRINTED_DEN = (1.0, 9.905, 84.34, 343.4, 976.3, 1684.0, 2406.0)

@@ -6,12 +6,12 @@ import control
 import numpy as np
 import pytest
 
-from recoilctl.design.pid import planar_pid
+from recoilctl.design.laws.pid import planar_pid
 from recoilctl.linearize.linear_model import LinearModel, linearize
 from recoilctl.linearize.transfer import Polynomials, impulse, step, transfer_matrix
-from recoilctl.ocp import planar3dof as P
-from recoilctl.ocp import planar6dof, quad3d, rig2d
-from recoilctl.ocp.trim import operating_point
+from recoilctl.ocp.plants import planar3dof as P
+from recoilctl.ocp.plants import planar6dof, quad3d, rig2d
+from recoilctl.ocp.plants.trim import operating_point
 
 THESIS = P.Planar3DofParams(m=1.0, I=10.0, tau_motor=0.0, f_max=100.0)
 THESIS_GAINS = dict(kp_theta=500, kd_theta=50, kp_x=250, kd_x=50, kp_y=9.81, kd_y=4.905)

@@ -10,7 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from recoilctl.ocp import aim_error, planar3dof, quad3d
+from recoilctl.ocp.limit import aim_error
+from recoilctl.ocp.plants import planar3dof, quad3d
 from recoilctl.validate.pointing import directions, off_aim_deg
 
 QUAD = quad3d.build()

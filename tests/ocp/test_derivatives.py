@@ -1,7 +1,7 @@
-"""The OCP's derivatives assembled from one step's (``ocp/derivatives.py``) against CasADi's
+"""The OCP's derivatives assembled from one step's (``ocp/limit/derivatives.py``) against CasADi's
 own, derived from the whole problem expanded to scalars: the same constraint Jacobian and
 Lagrangian Hessian, pattern and values, in the scaled space IPOPT sees; and a step's
-derivatives compiled (``ocp/native.py``) equal to the virtual machine's, bit for bit."""
+derivatives compiled (``recoilctl/base/native.py``) equal to the virtual machine's, bit for bit."""
 
 from __future__ import annotations
 
@@ -9,14 +9,14 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from recoilctl.ocp import planar3dof
-from recoilctl.ocp.derivatives import nlp_derivatives
-from recoilctl.ocp.launcher import preset
-from recoilctl.ocp.mount import recoil_input
-from recoilctl.ocp.native import compiler, native
-from recoilctl.ocp.transcription import (TranscriptionSettings, multiple_shooting,
-                                         shooting_grid, step_function)
-from recoilctl.ocp.trim import operating_point
+from recoilctl.ocp.plants import planar3dof
+from recoilctl.ocp.limit.derivatives import nlp_derivatives
+from recoilctl.ocp.recoil.launcher import preset
+from recoilctl.ocp.recoil.mount import recoil_input
+from recoilctl.base.native import compiler, native
+from recoilctl.ocp.limit.transcription import (TranscriptionSettings, multiple_shooting,
+                                               shooting_grid, step_function)
+from recoilctl.ocp.plants.trim import operating_point
 
 
 def _problem() -> tuple[ca.Opti, object]:

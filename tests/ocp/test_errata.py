@@ -16,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
 
-from recoilctl.ocp import planar6dof, quad3d
+from recoilctl.ocp.plants import planar6dof, quad3d
 
 c, s, t = np.cos, np.sin, np.tan
 angles = st.tuples(st.floats(-1.2, 1.2), st.floats(-1.2, 1.2), st.floats(-3.0, 3.0))

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from recoilctl.ocp import planar3dof, planar6dof, quad3d, rig2d
+from recoilctl.ocp.plants import planar3dof, planar6dof, quad3d, rig2d
 
 PLANTS = {
     "planar3dof": (planar3dof.build, planar3dof.Planar3DofParams()),

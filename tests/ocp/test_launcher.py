@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from recoilctl.ocp.launcher import (FOOT, GRAIN, PRESETS, Launcher, barrel_time, drop,
-                                    free_recoil_momentum, preset, time_of_flight,
-                                    trunnion_force, trunnion_force_imperial)
-from recoilctl.ocp.recoil import ANALYTIC_SHAPES, RecoilError, pulse
+from recoilctl.ocp.recoil.launcher import (FOOT, GRAIN, PRESETS, Launcher, barrel_time, drop,
+                                           free_recoil_momentum, preset, time_of_flight,
+                                           trunnion_force, trunnion_force_imperial)
+from recoilctl.ocp.recoil.pulse import ANALYTIC_SHAPES, RecoilError, pulse
 
 POUND = 0.45359237  # kg, exact
 POUND_FORCE = POUND * 9.80665  # N, exact

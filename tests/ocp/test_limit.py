@@ -9,18 +9,19 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from recoilctl.ocp import planar3dof
-from recoilctl.ocp.launcher import preset
-from recoilctl.ocp.limit import physical_limit
+from recoilctl.ocp.plants import planar3dof
+from recoilctl.ocp.recoil.launcher import preset
+from recoilctl.ocp.limit.single_shot import physical_limit
 from recoilctl.validate.replay import OpenLoopReplay, replay
-from recoilctl.ocp.model import assemble, parameter_symbols
-from recoilctl.ocp.mount import recoil_input
-from recoilctl.ocp.params import param
-from recoilctl.ocp.recoil import pulse_from_samples
-from recoilctl.ocp.signals import Signal
-from recoilctl.ocp.transcription import TranscriptionSettings, multiple_shooting, shooting_grid
-from recoilctl.ocp.trim import operating_point
-from recoilctl.pareto import pareto_front
+from recoilctl.ocp.plants.model import assemble, parameter_symbols
+from recoilctl.ocp.recoil.mount import recoil_input
+from recoilctl.ocp.plants.params import param
+from recoilctl.ocp.recoil.pulse import pulse_from_samples
+from recoilctl.ocp.plants.signals import Signal
+from recoilctl.ocp.limit.transcription import (TranscriptionSettings, multiple_shooting,
+                                               shooting_grid)
+from recoilctl.ocp.plants.trim import operating_point
+from recoilctl.sweep.pareto import pareto_front
 from recoilctl.validate.firing import FiringSearch, firing_interval
 from recoilctl.validate.metrics import shot_metrics
 from recoilctl.validate.requirements import BurstCheck
@@ -268,7 +269,7 @@ def test_the_three_axis_limit_is_the_barrels_angle_from_the_aim():
     validation's own measure (scipy rotations of the barrel), they are the same, and the
     barrel leaves on aim although the vehicle yaws (short horizon, nodes on the samples, to
     keep the 16-state solve short)."""
-    from recoilctl.ocp import quad3d
+    from recoilctl.ocp.plants import quad3d
     params = quad3d.Quad3dParams(launcher_position=(0.0, 0.03, -0.05))
     model = quad3d.build(params)
     op = operating_point(model)

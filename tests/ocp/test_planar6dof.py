@@ -11,9 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from recoilctl.linearize import linearize
-from recoilctl.ocp import planar6dof
-from recoilctl.ocp.planar3dof import Planar3DofParams
-from recoilctl.ocp.trim import operating_point
+from recoilctl.ocp.plants import planar6dof
+from recoilctl.ocp.plants.planar3dof import Planar3DofParams
+from recoilctl.ocp.plants.trim import operating_point
 
 P = planar6dof.Planar6DofParams()
 FREE = dataclasses.replace(P, tau_motor=0.0, L3=0.03)

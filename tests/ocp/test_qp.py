@@ -12,14 +12,14 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
 from recoilctl.linearize import linearize
-from recoilctl.ocp import planar3dof
-from recoilctl.ocp.mount import recoil_input
-from recoilctl.ocp.preview import forced_response, interval_disturbances, mean_force
-from recoilctl.ocp.qp import PreviewQP, condense, prediction, stack
-from recoilctl.ocp.qp_reference import solve_cvxpy
-from recoilctl.ocp.recoil import pulse
-from recoilctl.ocp.schedule import phase_qp, phases, pointing_rows, sampled, shot_profile
-from recoilctl.ocp.trim import operating_point
+from recoilctl.ocp.plants import planar3dof
+from recoilctl.ocp.recoil.mount import recoil_input
+from recoilctl.design.mpc.preview import forced_response, interval_disturbances, mean_force
+from recoilctl.design.mpc.qp import PreviewQP, condense, prediction, stack
+from recoilctl.design.mpc.qp_reference import solve_cvxpy
+from recoilctl.ocp.recoil.pulse import pulse
+from recoilctl.design.mpc.schedule import phase_qp, phases, pointing_rows, sampled, shot_profile
+from recoilctl.ocp.plants.trim import operating_point
 
 PLANAR = planar3dof.build()
 LIN = linearize(PLANAR, operating_point(PLANAR))

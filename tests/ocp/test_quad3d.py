@@ -10,9 +10,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from recoilctl.ocp import quad3d
-from recoilctl.ocp.params import ParameterError
-from recoilctl.ocp.trim import operating_point
+from recoilctl.ocp.plants import quad3d
+from recoilctl.ocp.plants.params import ParameterError
+from recoilctl.ocp.plants.trim import operating_point
 
 P = quad3d.Quad3dParams()
 IDEAL = quad3d.build(dataclasses.replace(P, tau_motor=0.0))

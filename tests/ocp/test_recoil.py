@@ -11,8 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
 
-from recoilctl.ocp.recoil import (ANALYTIC_SHAPES, Pulse, RecoilError, pulse, pulse_from_samples,
-                                  pulse_from_table)
+from recoilctl.ocp.recoil.pulse import (ANALYTIC_SHAPES, Pulse, RecoilError, pulse,
+                                        pulse_from_samples, pulse_from_table)
 
 DATA = Path(__file__).parent / "data"
 FORCE_CSV = DATA / "force_time.csv"

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from recoilctl.linearize import linearize
-from recoilctl.ocp import rig2d
-from recoilctl.ocp.params import ParameterError
-from recoilctl.ocp.trim import operating_point
+from recoilctl.ocp.plants import rig2d
+from recoilctl.ocp.plants.params import ParameterError
+from recoilctl.ocp.plants.trim import operating_point
 
 P = rig2d.Rig2dParams()
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import pytest
 
-from recoilctl.ocp import planar3dof
-from recoilctl.ocp.launcher import preset
-from recoilctl.ocp.mount import recoil_input
-from recoilctl.ocp.station_limit import BURST_SETTINGS, station_burst
-from recoilctl.ocp.transcription import TranscriptionSettings
-from recoilctl.ocp.trim import operating_point
+from recoilctl.ocp.plants import planar3dof
+from recoilctl.ocp.recoil.launcher import preset
+from recoilctl.ocp.recoil.mount import recoil_input
+from recoilctl.ocp.limit.station_burst import BURST_SETTINGS, station_burst
+from recoilctl.ocp.limit.transcription import TranscriptionSettings
+from recoilctl.ocp.plants.trim import operating_point
 from recoilctl.validate.firing import FiringSearch
 from recoilctl.validate.limit_firing import limit_firing_interval
 from recoilctl.validate.requirements import Requirements

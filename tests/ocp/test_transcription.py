@@ -7,11 +7,11 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from recoilctl.ocp import planar3dof
-from recoilctl.ocp.launcher import preset
-from recoilctl.ocp.mount import recoil_input
-from recoilctl.ocp.transcription import multiple_shooting, shooting_grid, step_function
-from recoilctl.ocp.trim import operating_point
+from recoilctl.ocp.plants import planar3dof
+from recoilctl.ocp.recoil.launcher import preset
+from recoilctl.ocp.recoil.mount import recoil_input
+from recoilctl.ocp.limit.transcription import multiple_shooting, shooting_grid, step_function
+from recoilctl.ocp.plants.trim import operating_point
 
 
 def test_the_continuity_constraints_vanish_on_states_stepped_through_the_pulse():

@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from recoilctl.ocp import planar3dof, planar6dof, quad3d, rig2d
-from recoilctl.ocp.trim import TrimError, operating_point
+from recoilctl.ocp.plants import planar3dof, planar6dof, quad3d, rig2d
+from recoilctl.ocp.plants.trim import TrimError, operating_point
 
 PLANTS = {
     "planar3dof": (planar3dof.build, planar3dof.Planar3DofParams()),

@@ -8,9 +8,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from recoilctl.build import build_controller, build_plant, build_scenario
-from recoilctl.ocp.trim import operating_point
-from recoilctl.study import load_study
+from recoilctl.study.build import build_controller, build_plant, build_scenario
+from recoilctl.ocp.plants.trim import operating_point
+from recoilctl.study.study_file import load_study
 from recoilctl.validate.batch import BatchError, World, simulate_batch, world_model
 from recoilctl.validate.evaluate import judge
 from recoilctl.validate.simulate import simulate

@@ -4,7 +4,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from recoilctl.validate.compiled import CompiledFunction, compiler
+from recoilctl.validate.compiled_plant import CompiledFunction, compiler
 
 
 def _function() -> ca.Function:

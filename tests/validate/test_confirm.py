@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from recoilctl.design.tuning import confirm
-from recoilctl.ocp import planar3dof as P
-from recoilctl.ocp.launcher import preset
-from recoilctl.ocp.mount import recoil_input
-from recoilctl.ocp.recoil import pulse
-from recoilctl.ocp.trim import operating_point
+from recoilctl.design.analogy.tuning import confirm
+from recoilctl.ocp.plants import planar3dof as P
+from recoilctl.ocp.recoil.launcher import preset
+from recoilctl.ocp.recoil.mount import recoil_input
+from recoilctl.ocp.recoil.pulse import pulse
+from recoilctl.ocp.plants.trim import operating_point
 from recoilctl.validate.confirm import confirm_nonlinear
 
 GAINS = dict(kp_theta=2.1, kd_theta=0.42, kp_y=19.6, kd_y=10.5)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from recoilctl.ocp import planar3dof, quad3d
+from recoilctl.ocp.plants import planar3dof, quad3d
 from recoilctl.validate.metrics import effort_key, shot_metrics, summary
 from recoilctl.validate.scenario import ShotEvent
 from recoilctl.validate.trajectory import Trajectory
@@ -257,9 +257,9 @@ def test_quad3d_elevation_and_azimuth(eta, n, elevation, azimuth):
 @pytest.fixture(scope="module")
 def simulated():
     from recoilctl.design import planar_pid
-    from recoilctl.ocp.launcher import preset
-    from recoilctl.ocp.mount import recoil_input
-    from recoilctl.ocp.trim import operating_point
+    from recoilctl.ocp.recoil.launcher import preset
+    from recoilctl.ocp.recoil.mount import recoil_input
+    from recoilctl.ocp.plants.trim import operating_point
     from recoilctl.validate.scenario import Scenario
     from recoilctl.validate.simulate import simulate
 

@@ -10,7 +10,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from recoilctl.ocp import planar3dof, planar6dof, quad3d
+from recoilctl.ocp.plants import planar3dof, planar6dof, quad3d
 from recoilctl.validate.aim_correction import aim_correction
 from recoilctl.validate.firing import FiringSearch, firing_interval
 from recoilctl.validate.metrics import shot_metrics, summary

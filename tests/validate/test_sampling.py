@@ -8,9 +8,9 @@ import math
 
 import numpy as np
 
-from recoilctl.design.pid import planar_pid
-from recoilctl.ocp import planar3dof
-from recoilctl.ocp.trim import operating_point
+from recoilctl.design.laws.pid import planar_pid
+from recoilctl.ocp.plants import planar3dof
+from recoilctl.ocp.plants.trim import operating_point
 from recoilctl.validate.sampling import (ATTITUDE_LIMIT, Sampler, clip, limits, reading_time,
                                          within_limits)
 from recoilctl.validate.sensing import Draws, Sensing

@@ -10,14 +10,14 @@ import math
 import numpy as np
 import pytest
 
-from recoilctl.ocp import planar3dof
-from recoilctl.ocp.trim import operating_point
+from recoilctl.ocp.plants import planar3dof
+from recoilctl.ocp.plants.trim import operating_point
 from recoilctl.validate.scenario import Scenario
 from recoilctl.validate.sensing import draws, measure, sensing
 
 RATE_HZ = 250.0
 TILT, GYRO = 2.0e-3, 2.7e-3
-"""The campaign's BMI088 figures [rad], [rad/s] (recoilctl.spreads)."""
+"""The campaign's BMI088 figures [rad], [rad/s] (recoilctl.study.spreads)."""
 
 
 @pytest.fixture(scope="module")

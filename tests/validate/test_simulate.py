@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from recoilctl.design.pid import planar_pid
+from recoilctl.design.laws.pid import planar_pid
 from recoilctl.linearize import linearize
-from recoilctl.ocp import planar3dof
-from recoilctl.ocp.launcher import preset
-from recoilctl.ocp.mount import recoil_input
-from recoilctl.ocp.recoil import pulse
-from recoilctl.ocp.trim import operating_point
+from recoilctl.ocp.plants import planar3dof
+from recoilctl.ocp.recoil.launcher import preset
+from recoilctl.ocp.recoil.mount import recoil_input
+from recoilctl.ocp.recoil.pulse import pulse
+from recoilctl.ocp.plants.trim import operating_point
 from recoilctl.validate.scenario import Scenario
 from recoilctl.validate.simulate import SimulationError, simulate
 

@@ -1,0 +1,185 @@
+"""Gains a flight controller can load: any design as PX4 and ArduPilot parameter files (and a
+cascade-ff design's feed-forward profile as CSV and a C array), and a parameter file read back
+into a ``cascade`` design.
+
+A ``cascade``/``cascade-ff`` design of an autopilot exports its own parameters unchanged; every
+other design with an attitude block (pid, pd, lqr, place, and a cascade of the other autopilot)
+is mapped into the autopilot's cascade first (:mod:`recoilctl.design.autopilot.mapping`), and what the
+mapping could not match is recorded. The files hold only what the design sets: the attitude and
+rate-loop parameters, their filters, and the airframe the normalisation assumes (PX4
+``CA_ROTOR*``, ArduPilot ``FRAME_CLASS``/``FRAME_TYPE``); every value is range-checked against
+the autopilot's documented limits (:mod:`recoilctl.design.autopilot.ranges`).
+
+Run-folder layout (part of :mod:`recoilctl.job.run_folder`'s contract, written by
+:mod:`recoilctl.job.autopilot_verbs`): ``autopilot/<design>.px4.params``,
+``autopilot/<design>.ardupilot.param``, for a profile
+``autopilot/<design>.<autopilot>.ff.csv`` and ``.ff.h``, and ``autopilot/index.json`` saying per design and autopilot what was written, the
+mapping's residual, or why nothing was (a range error).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from recoilctl.base.io import read_text
+from recoilctl.base.version import __version__
+from recoilctl.design.autopilot.allocation import AUTOPILOTS, airframe, wrench_matrix
+from recoilctl.design.autopilot.ardupilot_params import from_ardupilot, to_ardupilot
+from recoilctl.design.autopilot.cascade import (CascadeSettings, cascade, feedforward_of,
+                                                parameter_names, settings_of)
+from recoilctl.design.autopilot.cascade_kind import DEFAULT_HEIGHT
+from recoilctl.design.autopilot.feedforward import (in_autopilot_units, profile_c_array,
+                                                    profile_csv)
+from recoilctl.design.autopilot.mapping import to_cascade, torque_attitude
+from recoilctl.design.autopilot.px4_params import from_qgc, to_qgc
+from recoilctl.design.autopilot.ranges import ParameterFile, check_ranges
+from recoilctl.design.controller import ControllerError
+from recoilctl.design.gains import ExportError, GainTable
+from recoilctl.ocp.plants.model import PlantModel
+from recoilctl.ocp.plants.trim import OperatingPoint
+
+SUFFIX = {"px4": ".px4.params", "ardupilot": ".ardupilot.param"}
+
+
+@dataclass(frozen=True)
+class AutopilotExport:
+    """One design as one autopilot's files.
+
+    Parameters
+    ----------
+    autopilot : str
+        ``"px4"`` or ``"ardupilot"``.
+    values : dict
+        The parameters written, in file order.
+    files : dict
+        File name (``<design>.px4.params``, ...) to its text.
+    exact : bool
+        Whether the cascade is the design itself (no mapping residual).
+    residual : dict
+        What the mapping could not match (empty when exact).
+    """
+
+    autopilot: str
+    values: dict[str, float]
+    files: dict[str, str]
+    exact: bool
+    residual: dict[str, Any] = field(default_factory=dict)
+
+
+def cascade_settings(table: GainTable, model: PlantModel, op: OperatingPoint, autopilot: str
+                     ) -> tuple[CascadeSettings, dict[str, Any]]:
+    """The cascade of ``autopilot`` a design's table becomes, and the mapping residual."""
+    own = table.design in ("cascade", "cascade-ff") and \
+        table.extra.get("autopilot") == autopilot
+    if own:
+        residual = (table.extra.get("mapping") or {}).get("residual") or {}
+        return settings_of(table), residual
+    result = to_cascade(torque_attitude(table, model, op), model, autopilot=autopilot)
+    return result.settings, result.residual
+
+
+def file_values(settings: CascadeSettings, model: PlantModel) -> dict[str, float]:
+    """Every parameter a cascade sets, airframe included, in file order."""
+    frame = airframe(model)
+    values = settings.full(frame.axes)
+    if settings.autopilot == "px4":
+        return values | frame.px4_parameters() | dict(settings.airframe)
+    return values | {"FRAME_CLASS": frame.ardupilot_frame[0],
+                     "FRAME_TYPE": frame.ardupilot_frame[1]} | dict(settings.airframe)
+
+
+def export_design(name: str, table: GainTable, model: PlantModel, op: OperatingPoint,
+                  autopilot: str) -> AutopilotExport:
+    """``table`` as ``autopilot``'s parameter file (and profile files for a cascade-ff).
+
+    Raises
+    ------
+    ExportError
+        A :class:`~recoilctl.design.autopilot.ranges.ParameterRangeError` naming a parameter out
+        of range, or a design with no attitude block.
+    """
+    try:
+        settings, residual = cascade_settings(table, model, op, autopilot)
+    except ControllerError as err:
+        raise ExportError(str(err)) from None
+    values = file_values(settings, model)
+    check_ranges(values, autopilot)
+    header = (f"{name}: {table.design} design as the {autopilot} cascade, plant {model.name}, "
+              f"rate loop {table.rate_hz:g} Hz\nwritten by recoilctl {__version__}"
+              + ("" if not residual else "\nmapped with a residual: see autopilot/index.json "
+                 "or recoilctl export --json"))
+    text = to_qgc(values, header=header) if autopilot == "px4" else \
+        to_ardupilot(values, header=header)
+    files = {f"{name}{SUFFIX[autopilot]}": text}
+    ff = feedforward_of(table)
+    if ff is not None:
+        base = cascade(model, op, settings=settings_of(table), rate_hz=table.rate_hz)
+        target = wrench_matrix(base.frame, autopilot)
+        values_ff = in_autopilot_units(ff, base, target)
+        kw = dict(rate_hz=ff.rate_hz, lead=ff.lead, axes=base.frame.axes, autopilot=autopilot)
+        files[f"{name}.{autopilot}.ff.csv"] = profile_csv(values_ff, **kw)
+        files[f"{name}.{autopilot}.ff.h"] = profile_c_array(values_ff, name=f"{name}_{autopilot}",
+                                                            **kw)
+    return AutopilotExport(autopilot, values, files, not residual, residual)
+
+
+def run_folder_files(designs: dict[str, GainTable], model: PlantModel, op: OperatingPoint
+                     ) -> tuple[dict[str, str], dict[str, Any]]:
+    """Every design's files for both autopilots, and the index (module docstring)."""
+    files: dict[str, str] = {}
+    index: dict[str, Any] = {}
+    for name, table in designs.items():
+        entry = {}
+        for autopilot in AUTOPILOTS:
+            try:
+                out = export_design(name, table, model, op, autopilot)
+            except ExportError as err:
+                entry[autopilot] = {"error": str(err)}
+                continue
+            files.update(out.files)
+            entry[autopilot] = {"files": list(out.files), "exact": out.exact,
+                                "residual": out.residual}
+        index[name] = entry
+    files["index.json"] = json.dumps(index, indent=1, allow_nan=False, default=float)
+    return files, index
+
+
+def read_parameters(path: str | Path, autopilot: str) -> ParameterFile:
+    """A parameter file of ``autopilot`` read strictly.
+
+    Raises
+    ------
+    ExportError
+        For a file that cannot be read or is malformed (naming the line).
+    """
+    try:
+        text = read_text(path)
+    except (OSError, UnicodeDecodeError) as err:
+        raise ExportError(f"{path}: cannot read the parameter file ({err})") from None
+    return from_qgc(text, source=str(path)) if autopilot == "px4" else \
+        from_ardupilot(text, source=str(path))
+
+
+def import_parameters(parsed: ParameterFile, model: PlantModel, op: OperatingPoint, *,
+                      rate_hz: float) -> tuple[Any, list[str]]:
+    """A ``cascade`` design from a vehicle's parameters: the cascade's own (range-checked),
+    its airframe's; every other parameter is ignored and listed. The height loop, which the
+    files do not carry, is the ``cascade`` kind's default."""
+    autopilot = parsed.autopilot
+    frame = airframe(model)
+    own = set(parameter_names(autopilot, frame.axes))
+    frame_names = [n for n in parsed.values if (n.startswith("CA_ROTOR") if autopilot == "px4"
+                                                else n in ("FRAME_CLASS", "FRAME_TYPE"))]
+    used = {n: v for n, v in parsed.values.items() if n in own}
+    check_ranges(used | {n: parsed.values[n] for n in frame_names}, autopilot)
+    ignored = sorted(set(parsed.values) - own - set(frame_names))
+    settings = CascadeSettings(autopilot=autopilot, values=used, **DEFAULT_HEIGHT,
+                               airframe={n: parsed.values[n] for n in frame_names})
+    try:
+        ctrl = cascade(model, op, settings=settings, rate_hz=rate_hz)
+    except ControllerError as err:
+        raise ExportError(f"{err}") from None
+    return ctrl, ignored

@@ -1,0 +1,3 @@
+"""limit: the physical-limit optimal-control problems (single shot, station-keeping burst),
+their transcription and derivatives.
+"""

@@ -1,0 +1,3 @@
+"""plants: the plant models (planar3dof, planar6dof, quad3d, rig2d), their parameters and
+signals, and trim.
+"""
