@@ -2,18 +2,17 @@
 the executors that share the batches out (issue 9, items 1 and 7).
 
 Two designs of the study are flown, single shot, in worlds drawn from the field's spreads
-(:mod:`recoilctl.campaign.monte_carlo`): the study's PID (``study-pid``, the compiled batch path)
+(:mod:`recoilctl.campaign`): the study's PID (``study-pid``, the compiled batch path)
 and the preview MPC (``mpc``, a QP per world and sample). Measured:
 
 * the **CVODES path**, one sample after the other in this process (:func:`reference`: the
   sample's world, its true plant built from the drawn parameters, trimmed on its own,
   simulated by :func:`recoilctl.validate.simulate.simulate` and judged);
-* the **batch path** (:func:`recoilctl.campaign.monte_carlo.run`) over the same samples on every
-executor
-  (:mod:`recoilctl.base.executors`): serial, local processes with one and with :data:`WORKERS`
-  workers, and a loopback Dask ``LocalCluster`` of :data:`WORKERS` workers, whose start and
-  stop are timed apart from the campaign; every executor's records are compared with the
-  serial ones;
+* the **batch path** (:func:`recoilctl.campaign.campaign_batches.run`) over the same samples on
+  every executor (:mod:`recoilctl.base.executors`): serial, local processes with one and with
+  :data:`WORKERS` workers, and a loopback Dask ``LocalCluster`` of :data:`WORKERS` workers,
+  whose start and stop are timed apart from the campaign; every executor's records are compared
+  with the serial ones;
 * the MPC campaign on the processes, and both designs serially for their per-sample ratio to
   the CVODES path (the MPC over as many samples as its CVODES row);
 * the **agreement** of the two paths (:func:`agreement`): the same drawn samples through both,
@@ -36,8 +35,8 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
-from recoilctl.campaign import monte_carlo as campaign
-from recoilctl.campaign.monte_carlo import Plan
+from recoilctl import campaign
+from recoilctl.campaign import Plan
 from recoilctl.design.controller import Controller
 from recoilctl.design.rebuild import rebuild
 from recoilctl.study.distributions import draw
@@ -46,7 +45,7 @@ from recoilctl.ocp.plants.model import PlantModel
 from recoilctl.ocp.plants.params import ParameterError
 from recoilctl.ocp.plants.catalog import PLANTS
 from recoilctl.ocp.plants.trim import TrimError, operating_point
-from recoilctl.study.study_file import Study
+from recoilctl.study import Study
 from recoilctl.validate.compiled_plant import compiler
 from recoilctl.validate.evaluate import judge
 from recoilctl.validate.simulate import simulate
@@ -238,8 +237,8 @@ def _agrees(metric: str, batch: float | None, ref: float | None) -> bool:
 def agreement(plan: Plan, design: str, *, samples: int) -> dict[str, Any]:
     """Samples ``0 .. samples - 1`` of ``design`` through both paths, metric by metric.
 
-    The batch side is :func:`recoilctl.campaign.monte_carlo.run_task` over the samples, in this
-    process; the reference side is :func:`reference`.
+    The batch side is :func:`recoilctl.campaign.campaign_flights.run_task` over the samples, in
+    this process; the reference side is :func:`reference`.
 
     Returns
     -------

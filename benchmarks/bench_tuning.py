@@ -1,4 +1,4 @@
-"""Benchmark of the thesis §3.2 sweep (steps 1-3) against the point-by-point route."""
+"""Benchmark of the thesis §3.2 gain grid (steps 1-3) against the point-by-point route."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from recoilctl.design.laws.pid import planar_pid
-from recoilctl.design.analogy.grid import sweep
+from recoilctl.design.analogy.grid import fit_grid
 from recoilctl.linearize.linear_model import linearize
 from recoilctl.linearize.second_order import dominant_pair, fit_log_decrement
 from recoilctl.linearize.transfer import impulse, transfer_matrix
@@ -34,12 +34,13 @@ def _point_by_point(model: PlantModel, op: OperatingPoint, base: dict[str, float
 
 def run(model: PlantModel, op: OperatingPoint, *, base_gains: Mapping[str, float],
         grid: int = 100, repeats: int = 5) -> dict[str, Any]:
-    """Time a ``grid`` x ``grid`` sweep of the torque -> pitch channel, and the direct route.
+    """Time a ``grid`` x ``grid`` analogy grid of the torque -> pitch channel, and the direct
+    route.
 
-    The sweep is the whole of :func:`recoilctl.design.analogy.grid.sweep` (its three linearisations
-    included; trim is done once, outside the timing). The alternative does each point on its
-    own (``linearize``, ``transfer_matrix``, dominant pair, impulse response and logarithmic
-    decrement), timed on :data:`BASELINE_POINTS` stable points and scaled to the grid.
+    The grid is the whole of :func:`recoilctl.design.analogy.grid.fit_grid` (its three
+    linearisations included; trim is done once, outside the timing). The alternative does each
+    point on its own (``linearize``, ``transfer_matrix``, dominant pair, impulse response and
+    logarithmic decrement), timed on :data:`BASELINE_POINTS` stable points and scaled to the grid.
 
     Returns
     -------
@@ -51,11 +52,11 @@ def run(model: PlantModel, op: OperatingPoint, *, base_gains: Mapping[str, float
     base = dict(base_gains)
     kw = dict(base_gains=base, kp_values=np.linspace(*KP_RANGE, grid),
               kd_values=np.linspace(*KD_RANGE, grid))
-    result = sweep(model, op, **kw)
+    result = fit_grid(model, op, **kw)
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
-        result = sweep(model, op, **kw)
+        result = fit_grid(model, op, **kw)
         times.append(time.perf_counter() - start)
     seconds = median(times)
     t = np.linspace(0.0, 5.0, 2048)

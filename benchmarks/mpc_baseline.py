@@ -173,6 +173,6 @@ class HorizonController(Controller):
     def gain_table(self) -> GainTable:
         """The reference's fallback gains and QP data; the tool in ``extra["backend"]``."""
         table = self._ref.gain_table()
-        return GainTable(design=self.kind, rate_hz=self.rate_hz, gains=table.gains,
+        return GainTable(kind=self.kind, rate_hz=self.rate_hz, gains=table.gains,
                          operating_point=table.operating_point,
                          extra={**table.extra, "backend": self.backend})

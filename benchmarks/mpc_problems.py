@@ -20,7 +20,7 @@ from recoilctl.ocp.plants.model import PlantModel
 from recoilctl.ocp.recoil.mount import recoil_input
 from recoilctl.ocp.recoil.pulse import Pulse
 from recoilctl.ocp.plants.trim import OperatingPoint, operating_point
-from recoilctl.study.study_file import load_study
+from recoilctl.study import load_study
 from recoilctl.validate.scenario import Scenario
 
 RATE_HZ = 200.0

@@ -14,7 +14,7 @@ from recoilctl.study.build import analogy_tuning, build_judging, build_plant
 from recoilctl.design.laws.presets import reference_gains
 from recoilctl.ocp.plants import rig2d
 from recoilctl.ocp.plants.trim import operating_point
-from recoilctl.study.study_file import Study, StudyError
+from recoilctl.study import Study, StudyError
 
 REPRODUCE_COMMAND = "recoilctl reproduce --out benchmarks/REPRODUCTION.md"
 """The command that writes the committed page (named in the README)."""

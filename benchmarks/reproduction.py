@@ -1,7 +1,7 @@
 """Reproduce the thesis's chapter 3 and 5 results in simulation, as data and as a Markdown page.
 
 Chapter 3: the Fig. 3.14 transfer function (its closed loop, its factors, its second-order
-fits) and the Fig. 3.16/3.17 tables of the analogy sweep. Chapter 5: the six controller
+fits) and the Fig. 3.16/3.17 tables of the analogy grid. Chapter 5: the six controller
 configurations of Fig. 5.6 on the cantilever rig and on the rigid-launcher planar model, each
 through a seeded burst with a servo-like trigger delay, judged by precision, accuracy offset and
 recovery time next to the thesis's experimental numbers.
@@ -175,8 +175,8 @@ def render(*, fig: dict[str, Any], tuning: TuningResult, rows: list[dict[str, An
            burst: Burst, command: str, study_source: str, rate_hz: float) -> str:
     """The REPRODUCTION page as Markdown; every number in it comes from the arguments."""
     fits = fig["fits"]
-    sweep = tuning.sweep
-    every = max(1, len(sweep.kp_values) // 8)
+    grid = tuning.grid
+    every = max(1, len(grid.kp_values) // 8)
     lines = [
         "# Reproducing the thesis in simulation",
         "",
@@ -218,8 +218,8 @@ def render(*, fig: dict[str, Any], tuning: TuningResult, rows: list[dict[str, An
         "",
         "## Chapter 3: Fig. 3.16 and 3.17 on the default study",
         "",
-        f"Sweep of {sweep.input.name} → {sweep.output.name} over "
-        f"{len(sweep.kp_values)} × {len(sweep.kd_values)} gains with the "
+        f"Sweep of {grid.input.name} → {grid.output.name} over "
+        f"{len(grid.kp_values)} × {len(grid.kd_values)} gains with the "
         f"{', '.join(tuning.open_loops) or 'no'} loop opened (the thesis tuned the attitude "
         "loop); every "
         f"{every}th row and column shown; — marks points without a fit (no oscillation, or "
@@ -227,11 +227,11 @@ def render(*, fig: dict[str, Any], tuning: TuningResult, rows: list[dict[str, An
         "",
         "Damping ratio zeta (thesis route: log decrement), Fig. 3.16:",
         "",
-        *_table(sweep.table_zeta(method="thesis"), every),
+        *_table(grid.table_zeta(method="thesis"), every),
         "",
         "Damped frequency wd [rad/s] (thesis route), Fig. 3.17:",
         "",
-        *_table(sweep.table_wd(method="thesis"), every),
+        *_table(grid.table_wd(method="thesis"), every),
         "",
         f"Relationship ({tuning.relationship.method}): " + "; ".join(
             f"{q.quantity} = {q.const:.4g} {q.per_kp:+.4g} kp_theta {q.per_kd:+.4g} kd_theta "

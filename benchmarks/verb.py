@@ -7,7 +7,7 @@ from typing import Any
 from recoilctl.benchmarks import bench_campaign, bench_codegen, bench_mpc, bench_tuning
 from recoilctl.study.build import build_plant
 from recoilctl.ocp.plants.trim import operating_point
-from recoilctl.study.study_file import Study, StudyError
+from recoilctl.study import Study, StudyError
 
 BENCHMARKS = ("tune", "mpc", "codegen", "campaign")
 """What ``bench`` measures: mpc and codegen on their fixed planar3dof and quad3d problems,

@@ -38,8 +38,9 @@ class GainTable:
 
     Parameters
     ----------
-    design : str
-        Controller kind (``"pid"``, ...).
+    kind : str
+        The kind of controller that made the table (``"pid"``, ...); written and read as
+        the gain files' ``"design"`` field.
     rate_hz : float
         Sample rate the gains are for [Hz].
     gains : tuple of Gain
@@ -50,7 +51,7 @@ class GainTable:
         Design-specific data (setpoints, limits).
     """
 
-    design: str
+    kind: str
     rate_hz: float
     gains: tuple[Gain, ...]
     operating_point: dict[str, Any]
@@ -62,7 +63,7 @@ class GainTable:
 
     def as_dict(self) -> dict[str, Any]:
         """Plain data for JSON."""
-        return {"design": self.design, "rate_hz": self.rate_hz,
+        return {"design": self.kind, "rate_hz": self.rate_hz,
                 "gains": [vars(g).copy() for g in self.gains],
                 "operating_point": self.operating_point, "extra": self.extra}
 

@@ -72,11 +72,11 @@ def rebuild(table: GainTable, model: PlantModel, op: OperatingPoint | None = Non
     """
     op = table_operating_point(table, model, op)
     try:
-        rebuilder = kind(table.design).rebuild
+        rebuilder = kind(table.kind).rebuild
     except UnknownKindError as err:
         raise ExportError(f"cannot rebuild the gain table: {err}") from None
     if rebuilder is None:
-        raise ExportError(f"cannot rebuild a {table.design!r} design from its gain table; "
+        raise ExportError(f"cannot rebuild a {table.kind!r} design from its gain table; "
                           "design it again from the study")
     try:
         return rebuilder(table, model, op, study_params)

@@ -27,8 +27,8 @@ if (_ROOT / "pyproject.toml").is_file() and (_ROOT / "ocp" / "__init__.py").is_f
     __path__.append(str(_ROOT))  # noqa: F821 -- the package's own search path
 
 _API = {
-    "load_study": "recoilctl.study.study_file", "Study": "recoilctl.study.study_file",
-    "StudyError": "recoilctl.study.study_file",
+    "load_study": "recoilctl.study.loading", "Study": "recoilctl.study.schema",
+    "StudyError": "recoilctl.study.schema",
     "build_plant": "recoilctl.study.build", "build_controller": "recoilctl.study.build",
     "build_scenario": "recoilctl.study.build", "build_judging": "recoilctl.study.build",
     "design_spec": "recoilctl.study.build",

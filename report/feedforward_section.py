@@ -8,8 +8,7 @@ the main job runs as ``mpc-aim`` (:data:`HOLD_DESIGNS`). The share of the benefi
 .. math:: \\frac{p_{cascade} - p_{cascade\\text{-}ff}}{p_{cascade} - p_{mpc\\text{-}aim}}
 
 of the peak deviations :math:`p` around the shot (1: all of it, 0: none), per scenario: the
-nominal single shot and each trigger delay. Campaign results, where a run has them, are not
-yet summarised here.
+nominal single shot and each trigger delay (a run's campaign is the robustness section's).
 """
 
 from __future__ import annotations
@@ -84,9 +83,7 @@ def feedforward_blocks(results: Mapping[str, Any]) -> list[Block]:
             "it carries, as a normalised torque and "
             f"thrust profile on {base} (autopilot/{name}.*.ff.csv and .ff.h are the profile, "
             f"autopilot/{name}.*.param[s] the gains). Benefit kept: (peak of {base} - peak of "
-            f"{name}) / (peak of {base} - peak of {mpc})."
-            + (" Campaign results are in the run but not summarised here."
-               if results.get("campaigns") else "")))
+            f"{name}) / (peak of {base} - peak of {mpc})."))
         blocks.append(table(
             f"{name}: peak deviation around the shot [deg]",
             ("scenario", base, name, mpc, "MPC benefit kept", f"{name} / {mpc}",

@@ -14,7 +14,7 @@ LOG_SCALE = ("exit_error_deg", "peak_deviation_deg")
 
 
 def robustness_figure(results: Mapping[str, Any]) -> Figure:
-    """Empirical CDFs of exit error [deg], peak deviation [deg], station excursion [m] and
+    """Empirical CDFs of exit error [deg], peak deviation [deg], position excursion [m] and
     recovery time [s] over the sampled worlds (a sample without a value, e.g. one that never
     recovered, lifts no curve: the curve ends below 1)."""
     robust = results.get("robustness") or {}

@@ -12,7 +12,7 @@ from recoilctl.report.format import MISSING
 
 TABLE_DIR = "tables"
 COLUMNS = (("exit_error_deg", "exit error [deg]"), ("peak_deviation_deg", "peak deviation [deg]"),
-           ("peak_position_excursion_m", "station excursion [m]"),
+           ("peak_position_excursion_m", "position excursion [m]"),
            ("recovery_time_s", "recovery [s]"))
 """The summarised metrics (``metrics.json`` names) and their column labels."""
 

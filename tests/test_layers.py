@@ -121,3 +121,10 @@ def test_the_checker_sees_an_upward_arrow(tmp_path):
     assert found == {"recoilctl.validate.simulate", "recoilctl.cli.command_line"}
     assert layer_of("recoilctl.validate.simulate") > layer_of("recoilctl.design.analogy.tuning")
     assert layer_of("recoilctl.base.io") == 0
+
+
+def test_every_module_is_short():
+    """A module holds one idea: none is over 500 lines."""
+    long = {name: n for name, path in modules().items()
+            if (n := len(path.read_text(encoding="utf-8").splitlines())) > 500}
+    assert not long, long

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from recoilctl.design.laws.pid import planar_pid
-from recoilctl.design.analogy.tuning import Confirmation, TuningResult
+from recoilctl.design.analogy.linear_confirmation import Confirmation
+from recoilctl.design.analogy.tuning import TuningResult
 from recoilctl.linearize.second_order import SecondOrderFit, fit_least_squares, fit_log_decrement
 from recoilctl.ocp.plants.model import PlantModel
 from recoilctl.ocp.recoil.pulse import Pulse
@@ -66,7 +67,7 @@ def check_nonlinear(model: PlantModel, op: OperatingPoint, linear: Confirmation,
     model, op : PlantModel, OperatingPoint
         Plant and trim.
     linear : Confirmation
-        The linear check (:func:`recoilctl.design.analogy.tuning.confirm`).
+        The linear check (:func:`recoilctl.design.analogy.linear_confirmation.confirm`).
     pulse : Pulse
         The launcher's recoil pulse [N over s].
     recoil_input : numpy.ndarray

@@ -46,7 +46,7 @@ class OpenLoopReplay(Controller):
 
     def gain_table(self) -> GainTable:
         """No gains: an open-loop sequence."""
-        return GainTable(design=self.kind, rate_hz=self.rate_hz, gains=(), operating_point={},
+        return GainTable(kind=self.kind, rate_hz=self.rate_hz, gains=(), operating_point={},
                          extra={"samples": len(self.solution.t_u)})
 
 

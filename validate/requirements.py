@@ -111,10 +111,11 @@ def check(requirements: Requirements, traj: Trajectory, shots: Sequence[ShotMetr
     """
     errors = [m.exit_error_deg for m in shots]
     worst = None if not errors or None in errors else max(errors)
+    figures = flight_figures(traj, shots)
     return judged(requirements, exit_error_deg=worst,
                   worst_shot=errors.index(worst) if worst is not None else None,
-                  station_excursion_m=station_excursion_m(traj), max_tilt_deg=max_tilt_deg(traj),
-                  recovered=bool(shots) and shots[-1].recovered)
+                  station_excursion_m=figures["peak_station_excursion_m"],
+                  max_tilt_deg=figures["max_tilt_deg"], recovered=figures["settled"])
 
 
 def judged(requirements: Requirements, *, exit_error_deg: float | None,
@@ -139,11 +140,18 @@ def judged(requirements: Requirements, *, exit_error_deg: float | None,
                       max_tilt_deg=max_tilt_deg, recovered=recovered, misses=tuple(misses))
 
 
-def flight_figures(traj: Trajectory) -> dict[str, float]:
-    """What :func:`sample_check` needs of a flight beside its headline metrics:
-    ``peak_station_excursion_m`` [m] and ``max_tilt_deg`` [deg] (``metrics.json``'s names)."""
+JUDGED = ("peak_station_excursion_m", "max_tilt_deg", "settled")
+"""What :func:`flight_figures` adds to a flight's record for :func:`sample_check`."""
+
+
+def flight_figures(traj: Trajectory, shots: Sequence[ShotMetrics]) -> dict[str, Any]:
+    """What the requirements judge of a flight beside its exit errors: ``peak_station_excursion_m``
+    [m] and ``max_tilt_deg`` [deg] (``metrics.json``'s names) over the whole flight, and
+    ``settled``, whether it settled after its last shot (``shots`` judged with
+    ``tol_deg = requirements.recovery_tol_deg``; a flight without shots never has)."""
     return {"peak_station_excursion_m": station_excursion_m(traj),
-            "max_tilt_deg": max_tilt_deg(traj)}
+            "max_tilt_deg": max_tilt_deg(traj),
+            "settled": bool(shots) and bool(shots[-1].recovered)}
 
 
 def sample_check(requirements: Requirements, metrics: Mapping[str, Any]) -> BurstCheck:
@@ -154,13 +162,14 @@ def sample_check(requirements: Requirements, metrics: Mapping[str, Any]) -> Burs
     requirements : Requirements
         The bounds.
     metrics : Mapping[str, Any]
-        The sample's headline metrics (``status``, ``exit_error_deg`` [deg], ``recovered``)
-        with its :func:`flight_figures`; a closed loop that did not hold (``status`` other
-        than ``"ok"``) has no exit to judge, and a figure it lacks counts as beyond its bound.
+        The sample's headline metrics (``status``, ``exit_error_deg`` [deg]) with its
+        :func:`flight_figures` (:data:`JUDGED`); a closed loop that did not hold (``status``
+        other than ``"ok"``) has no exit to judge, and a figure it lacks counts as beyond its
+        bound.
     """
     held = metrics.get("status") == "ok"
     station, tilt = metrics.get("peak_station_excursion_m"), metrics.get("max_tilt_deg")
     return judged(requirements, exit_error_deg=metrics.get("exit_error_deg") if held else None,
                   station_excursion_m=math.inf if station is None else station,
                   max_tilt_deg=math.inf if tilt is None else tilt,
-                  recovered=bool(metrics.get("recovered")))
+                  recovered=bool(metrics.get("settled")))

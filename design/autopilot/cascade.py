@@ -1,6 +1,6 @@
 """The autopilot's cascade as a design: attitude P, rate PID with feed-forward and filters,
 normalised torque, the airframe's allocation -- exactly what a PX4 or ArduPilot parameter set
-does, at the autopilot's loop rates.
+(:mod:`recoilctl.design.autopilot.cascade_settings`) does, at the autopilot's loop rates.
 
 Per axis (roll, pitch, yaw; the planar plants have pitch only), with the attitude error
 :math:`e` [rad] (the body-frame rotation vector from the measured to the set-point attitude,
@@ -10,30 +10,10 @@ and the measured body rate :math:`\\omega` [rad/s]:
 .. math::
     r = P_{att}\\, e \\qquad \\text{(rate set-point, held between attitude-loop samples)}
 
-**PX4** (``mc_att_control/AttitudeControl/AttitudeControl.cpp`` @ 014866564299,
-``mc_rate_control/RateControl/RateControl.cpp`` @ 1a3829573bac,
-``mc_rate_control/MulticopterRateControl.cpp`` @ 8ab295e86874: ``MC_*RATE_K`` multiplies P, I
-and D, not FF), with :math:`\\omega_f = L_{g}(s)\\,\\omega` the gyro low-pass
-(``IMU_GYRO_CUTOFF``, second-order Butterworth) and :math:`\\alpha_f = s\\, L_{d}(s)\\,\\omega`
-the angular acceleration through the D-term low-pass (``IMU_DGYRO_CUTOFF``, second-order
-Butterworth; ``sensors/vehicle_angular_velocity/imu_gyro_parameters.yaml`` @ 00623da7b49e):
-
-.. math::
-    \\tau_n = K (P (r - \\omega_f) + I \\textstyle\\int (r - \\omega_f) - D\\, \\alpha_f)
-              + F\\, r, \\qquad |K I \\textstyle\\int| \\le \\text{INT\\_LIM}
-
-and on yaw the first-order ``MC_YAW_TQ_CUTOFF`` low-pass on :math:`\\tau_n`.
-
-**ArduPilot** (``AC_AttitudeControl/AC_AttitudeControl_Multi.cpp`` @ 0074fbc97028,
-``AC_PID/AC_PID.cpp`` @ 00e79c1a8aca ``update_all``): the gyro through the second-order
-``INS_GYRO_FILTER``, the target through the first-order ``FLTT``, the error through ``FLTE``
-and the error's derivative through ``FLTD`` (a first-order filter :math:`f` is
-:math:`\\omega_c/(s + \\omega_c)`, 0 Hz = none):
-
-.. math::
-    r_f = f_T\\, r, \\quad \\epsilon = f_E (r_f - \\omega_f), \\quad
-    \\tau_n = P \\epsilon + I \\textstyle\\int \\epsilon + D\\, s f_D\\, \\epsilon + F\\, r_f,
-    \\qquad |I \\textstyle\\int| \\le \\text{IMAX}
+(PX4 ``mc_att_control/AttitudeControl/AttitudeControl.cpp`` @ 014866564299, ArduPilot
+``AC_AttitudeControl/AC_AttitudeControl_Multi.cpp`` @ 0074fbc97028); the rate loop turns
+:math:`r` and :math:`\\omega` into the normalised torque :math:`\\tau_n`, each autopilot as it
+does (:mod:`recoilctl.design.autopilot.rate_loop`).
 
 The normalised torques and the collective thrust go through the airframe's allocation
 (:func:`recoilctl.design.autopilot.allocation.wrench_matrix`) and the plant's exact mixer inverse.
@@ -61,7 +41,7 @@ the rate set-point between attitude-loop samples (``attitude_rate_hz`` below the
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, Mapping
 
@@ -71,146 +51,16 @@ from scipy.linalg import expm
 
 from recoilctl.design.autopilot.allocation import (Airframe, airframe, rotors_from_parameters,
                                                    wrench_matrix)
+from recoilctl.design.autopilot.cascade_settings import (CascadeSettings, ap_names,
+                                                         parameter_unit, px4_names)
+from recoilctl.design.autopilot.rate_loop import (FilterBlock, ardupilot_rate_torque,
+                                                  px4_rate_torque)
 from recoilctl.design.controller import Controller, ControllerError
 from recoilctl.design.evaluator import Evaluator
 from recoilctl.design.gains import Gain, GainTable
 from recoilctl.ocp.plants.model import PlantModel
 from recoilctl.ocp.plants.signals import Signal
 from recoilctl.ocp.plants.trim import OperatingPoint
-
-AXIS_STATES = {"roll": ("phi", "p"), "pitch": ("theta", "q"), "yaw": ("psi", "r")}
-PLANAR_AXIS = ("theta", "theta_dot")
-PX4_AXIS = {"roll": ("MC_ROLL_P", "MC_ROLLRATE_", "MC_RR_INT_LIM"),
-            "pitch": ("MC_PITCH_P", "MC_PITCHRATE_", "MC_PR_INT_LIM"),
-            "yaw": ("MC_YAW_P", "MC_YAWRATE_", "MC_YR_INT_LIM")}
-AP_AXIS = {"roll": "RLL", "pitch": "PIT", "yaw": "YAW"}
-HEIGHT_GAINS = {"kp_z": "1/s^2", "kd_z": "1/s"}
-
-
-def px4_names(axis: str) -> dict[str, str]:
-    """PX4's parameter of each term of ``axis``: att_p, p, i, d, ff, k, imax."""
-    att, rate, lim = PX4_AXIS[axis]
-    return {"att_p": att, "p": rate + "P", "i": rate + "I", "d": rate + "D", "ff": rate + "FF",
-            "k": rate + "K", "imax": lim}
-
-
-def ap_names(axis: str) -> dict[str, str]:
-    """ArduPilot's parameter of each term of ``axis``: att_p, p, i, d, ff, imax, fltt, flte,
-    fltd."""
-    a = AP_AXIS[axis]
-    return {"att_p": f"ATC_ANG_{a}_P", "p": f"ATC_RAT_{a}_P", "i": f"ATC_RAT_{a}_I",
-            "d": f"ATC_RAT_{a}_D", "ff": f"ATC_RAT_{a}_FF", "imax": f"ATC_RAT_{a}_IMAX",
-            "fltt": f"ATC_RAT_{a}_FLTT", "flte": f"ATC_RAT_{a}_FLTE",
-            "fltd": f"ATC_RAT_{a}_FLTD"}
-
-
-PX4_DEFAULTS: dict[str, float] = {
-    "MC_ROLL_P": 4.0, "MC_PITCH_P": 4.0, "MC_YAW_P": 2.8,
-    **{px4_names(a)["p"]: v for a, v in (("roll", 0.15), ("pitch", 0.15), ("yaw", 0.2))},
-    **{px4_names(a)["i"]: v for a, v in (("roll", 0.2), ("pitch", 0.2), ("yaw", 0.1))},
-    **{px4_names(a)["d"]: v for a, v in (("roll", 0.003), ("pitch", 0.003), ("yaw", 0.0))},
-    **{px4_names(a)[t]: v for a in PX4_AXIS for t, v in (("ff", 0.0), ("k", 1.0),
-                                                         ("imax", 0.3))},
-    "IMU_GYRO_CUTOFF": 40.0, "IMU_DGYRO_CUTOFF": 20.0, "MC_YAW_TQ_CUTOFF": 2.0}
-"""PX4's defaults (mc_att_control_params.yaml @ 29b5fbefb1a9, mc_rate_control_params.yaml
-@ 0227117ffe33, imu_gyro_parameters.yaml @ 00623da7b49e)."""
-AP_DEFAULTS: dict[str, float] = {
-    **{ap_names(a)["att_p"]: 4.5 for a in AP_AXIS},
-    **{ap_names(a)[t]: v for a in ("roll", "pitch") for t, v in (
-        ("p", 0.135), ("i", 0.135), ("d", 0.0036), ("ff", 0.0), ("imax", 0.5), ("fltt", 20.0),
-        ("flte", 0.0), ("fltd", 20.0))},
-    **{ap_names("yaw")[t]: v for t, v in (
-        ("p", 0.18), ("i", 0.018), ("d", 0.0), ("ff", 0.0), ("imax", 0.5), ("fltt", 20.0),
-        ("flte", 2.5), ("fltd", 20.0))},
-    "INS_GYRO_FILTER": 20.0}
-"""ArduPilot Copter's defaults (AC_AttitudeControl_Multi.h @ 0074fbc97028: rate PIDs and their
-filters; AC_ATTITUDE_CONTROL_ANGLE_P 4.5; AP_InertialSensor INS_GYRO_FILTER 20 Hz)."""
-DEFAULTS = {"px4": PX4_DEFAULTS, "ardupilot": AP_DEFAULTS}
-
-
-def parameter_names(autopilot: str, axes: tuple[str, ...]) -> tuple[str, ...]:
-    """The autopilot parameters a cascade on ``axes`` sets, in file order."""
-    if autopilot == "px4":
-        names = [n for a in axes for n in px4_names(a).values()]
-        names += ["IMU_GYRO_CUTOFF", "IMU_DGYRO_CUTOFF"] + (["MC_YAW_TQ_CUTOFF"]
-                                                           if "yaw" in axes else [])
-        return tuple(names)
-    if autopilot == "ardupilot":
-        return tuple([n for a in axes for n in ap_names(a).values()] + ["INS_GYRO_FILTER"])
-    raise ControllerError(f"autopilot must be px4 or ardupilot (got {autopilot!r})")
-
-
-UNITS = {"att_p": "1/s", "p": "1/(rad/s)", "i": "1/rad", "d": "1/(rad/s^2)", "ff": "1/(rad/s)",
-         "k": "1", "imax": "1", "fltt": "Hz", "flte": "Hz", "fltd": "Hz"}
-WHAT = {"att_p": "{a} angle error -> rate set-point",
-        "p": "{a} rate error -> normalised torque", "i": "integral of the {a} rate error",
-        "d": "{a} angular acceleration (PX4) / rate-error derivative (ArduPilot)",
-        "ff": "{a} rate set-point -> normalised torque", "k": "{a} rate P, I, D together",
-        "imax": "{a} integrator limit [normalised torque]",
-        "fltt": "{a} rate target low-pass", "flte": "{a} rate error low-pass",
-        "fltd": "{a} derivative low-pass"}
-
-
-def parameter_unit(name: str) -> tuple[str, str]:
-    """Unit and meaning of a cascade parameter by its autopilot name."""
-    for axis in AXIS_STATES:
-        for table in (px4_names(axis), ap_names(axis)):
-            for term, n in table.items():
-                if n == name:
-                    return UNITS[term], WHAT[term].format(a=axis)
-    if name in HEIGHT_GAINS:
-        return HEIGHT_GAINS[name], ("height error" if name == "kp_z" else "climb rate") + \
-            " -> vertical acceleration (stands in for the position controller; not exported)"
-    return "Hz", {"IMU_GYRO_CUTOFF": "gyro low-pass (2nd order)",
-                  "IMU_DGYRO_CUTOFF": "D-term angular-acceleration low-pass (2nd order)",
-                  "MC_YAW_TQ_CUTOFF": "yaw torque low-pass (1st order)",
-                  "INS_GYRO_FILTER": "gyro low-pass (2nd order)"}.get(name, name)
-
-
-@dataclass(frozen=True)
-class CascadeSettings:
-    """A cascade: the autopilot, its parameters, the height loop, loop rates and airframe.
-
-    Parameters
-    ----------
-    autopilot : str
-        ``"px4"`` or ``"ardupilot"``.
-    values : Mapping[str, float]
-        The autopilot's parameters (:func:`parameter_names`); missing ones take
-        :data:`DEFAULTS`.
-    kp_z, kd_z : float
-        Height loop [1/s^2], [1/s].
-    attitude_rate_hz : float or None
-        Attitude-loop rate [Hz]; a whole fraction of the rate loop's (default: the same).
-    airframe : Mapping[str, float]
-        The airframe parameters the autopilot mixes for: PX4 ``CA_ROTOR_COUNT``,
-        ``CA_ROTORn_PX/PY/PZ/KM/CT``; ArduPilot ``FRAME_CLASS``, ``FRAME_TYPE``. Missing ones are
-        the plant's own airframe (:func:`recoilctl.design.autopilot.allocation.airframe`).
-    """
-
-    autopilot: str = "px4"
-    values: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
-    kp_z: float = 0.0
-    kd_z: float = 0.0
-    attitude_rate_hz: float | None = None
-    airframe: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
-
-    def full(self, axes: tuple[str, ...]) -> dict[str, float]:
-        """Every parameter of ``axes``, defaults filled in."""
-        names = parameter_names(self.autopilot, axes)
-        unknown = sorted(set(self.values) - set(names))
-        if unknown:
-            raise ControllerError(f"{self.autopilot} cascade on {', '.join(axes)}: unknown "
-                                  f"parameter(s) {', '.join(unknown)}")
-        defaults = DEFAULTS[self.autopilot]
-        out = {}
-        for n in names:
-            v = self.values.get(n, defaults[n])
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.number)) \
-                    or not math.isfinite(v) or v < 0:
-                raise ControllerError(f"{n} must be a finite number >= 0 (got {v!r})")
-            out[n] = float(v)
-        return out
 
 
 @dataclass(frozen=True)
@@ -244,90 +94,6 @@ class FeedForward:
             if 0 <= j < len(self.values):
                 out += self.values[j]
         return out
-
-
-class _Block:
-    """Accumulates symbolic filter/integrator states of one axis."""
-
-    def __init__(self, axis: str):
-        self.axis, self.names, self.syms, self.rhs = axis, [], [], []
-        self.integrator: int | None = None
-        self.limit = math.inf
-
-    def state(self, name: str, unit: str) -> ca.SX:
-        s = ca.SX.sym(f"{self.axis}_{name}")
-        self.names.append(Signal(f"{self.axis}_{name}", unit, f"{self.axis} {name}"))
-        self.syms.append(s)
-        self.rhs.append(None)
-        return s
-
-    def set(self, s: ca.SX, rhs: ca.SX) -> None:
-        self.rhs[[i for i, v in enumerate(self.syms) if v is s][0]] = rhs
-
-    def lowpass2(self, u: ca.SX, hz: float, what: str) -> tuple[ca.SX, ca.SX]:
-        """Butterworth :math:`\\omega_c^2/(s^2 + \\sqrt2\\omega_c s + \\omega_c^2)`: output
-        and its derivative."""
-        wc = 2 * math.pi * hz
-        y, yd = self.state(f"{what}_lp", "rad/s"), self.state(f"{what}_lp_rate", "rad/s^2")
-        self.set(y, yd)
-        self.set(yd, wc ** 2 * (u - y) - math.sqrt(2) * wc * yd)
-        return y, yd
-
-    def lowpass1(self, u: ca.SX, hz: float, what: str, unit: str) -> tuple[ca.SX, ca.SX]:
-        """:math:`\\omega_c/(s+\\omega_c)`: output and its derivative."""
-        wc = 2 * math.pi * hz
-        y = self.state(f"{what}_lp", unit)
-        dy = wc * (u - y)
-        self.set(y, dy)
-        return y, dy
-
-
-def _px4_axis(block: _Block, v: dict[str, float], names: dict[str, str], r: ca.SX, w: ca.SX,
-              globals_: dict[str, float], yaw: bool) -> ca.SX:
-    k = v[names["k"]]
-    p, i, d, ff = (v[names[t]] for t in ("p", "i", "d", "ff"))
-    gyro = globals_["IMU_GYRO_CUTOFF"]
-    w_f = block.lowpass2(w, gyro, "gyro")[0] if gyro > 0 else w
-    alpha = 0.0
-    if d != 0.0:
-        dgyro = globals_["IMU_DGYRO_CUTOFF"]
-        if dgyro <= 0:
-            raise ControllerError(f"{names['d']} > 0 with IMU_DGYRO_CUTOFF = 0: an unfiltered "
-                                  "derivative has no continuous model here")
-        alpha = block.lowpass2(w, dgyro, "dterm")[1]
-    torque = k * p * (r - w_f) - k * d * alpha + ff * r
-    if i != 0.0:
-        z = block.state("integrator", "1")
-        block.set(z, k * i * (r - w_f))
-        block.integrator, block.limit = len(block.syms) - 1, v[names["imax"]]
-        torque = torque + z
-    cutoff = globals_.get("MC_YAW_TQ_CUTOFF", 0.0) if yaw else 0.0
-    if cutoff > 0:
-        torque = block.lowpass1(torque, cutoff, "torque", "1")[0]
-    return torque
-
-
-def _ap_axis(block: _Block, v: dict[str, float], names: dict[str, str], r: ca.SX, w: ca.SX,
-             globals_: dict[str, float]) -> ca.SX:
-    p, i, d, ff = (v[names[t]] for t in ("p", "i", "d", "ff"))
-    gyro = globals_["INS_GYRO_FILTER"]
-    w_f = block.lowpass2(w, gyro, "gyro")[0] if gyro > 0 else w
-    fltt, flte, fltd = (v[names[t]] for t in ("fltt", "flte", "fltd"))
-    r_f = block.lowpass1(r, fltt, "target", "rad/s")[0] if fltt > 0 else r
-    raw = r_f - w_f
-    err = block.lowpass1(raw, flte, "error", "rad/s")[0] if flte > 0 else raw
-    torque = p * err + ff * r_f
-    if d != 0.0:
-        if fltd <= 0:
-            raise ControllerError(f"{names['d']} > 0 with {names['fltd']} = 0: an unfiltered "
-                                  "derivative has no continuous model here")
-        torque = torque + d * block.lowpass1(err, fltd, "derivative", "rad/s")[1]
-    if i != 0.0:
-        z = block.state("integrator", "1")
-        block.set(z, i * err)
-        block.integrator, block.limit = len(block.syms) - 1, v[names["imax"]]
-        torque = torque + z
-    return torque
 
 
 def _quaternion(phi: ca.SX, theta: ca.SX, psi: ca.SX) -> ca.SX:
@@ -379,7 +145,7 @@ class Cascade(Controller):
     def __init__(self, *, kind: str, model: PlantModel, op: OperatingPoint, rate_hz: float,
                  settings: CascadeSettings, values: dict[str, float], frame: Airframe,
                  w: np.ndarray, law: ca.Function, parts: ca.Function,
-                 blocks: list[_Block], discrete: dict[str, np.ndarray], divider: int,
+                 blocks: list[FilterBlock], discrete: dict[str, np.ndarray], divider: int,
                  setpoint: dict[str, float], saturate: bool, feedforward: FeedForward | None,
                  airframe_used: Mapping[str, float], extra: Mapping[str, Any]):
         internal = tuple(s for b in blocks for s in b.names)
@@ -464,7 +230,7 @@ class Cascade(Controller):
                                     "shots_s": list(ff.shots),
                                     "columns": ["thrust"] + list(self.frame.axes),
                                     "values": ff.values.tolist()}
-        return GainTable(design=self.kind, rate_hz=self.rate_hz, gains=rows,
+        return GainTable(kind=self.kind, rate_hz=self.rate_hz, gains=rows,
                          operating_point=self.operating_point.as_dict(), extra=extra)
 
 
@@ -550,12 +316,13 @@ def cascade(model: PlantModel, op: OperatingPoint, *, settings: CascadeSettings,
     w_in = ca.SX.sym("w", len(frame.axes))
     blocks, torques = [], []
     for i, axis in enumerate(frame.axes):
-        block = _Block(axis)
+        block = FilterBlock(axis)
         if settings.autopilot == "px4":
-            torques.append(_px4_axis(block, values, px4_names(axis), r_in[i], w_in[i], values,
-                                     axis == "yaw"))
+            torques.append(px4_rate_torque(block, values=values, names=px4_names(axis),
+                                           rate_sp=r_in[i], rate=w_in[i], yaw=axis == "yaw"))
         else:
-            torques.append(_ap_axis(block, values, ap_names(axis), r_in[i], w_in[i], values))
+            torques.append(ardupilot_rate_torque(block, values=values, names=ap_names(axis),
+                                                 rate_sp=r_in[i], rate=w_in[i]))
         blocks.append(block)
     zf = ca.vertcat(*(s for b in blocks for s in b.syms)) if any(b.syms for b in blocks) \
         else ca.SX(0, 1)
@@ -595,18 +362,6 @@ def cascade(model: PlantModel, op: OperatingPoint, *, settings: CascadeSettings,
                    discrete={"Phi": phi, "Gamma": gamma, "H": h_m, "J": j_m}, divider=divider,
                    setpoint=ref, saturate=saturate, feedforward=feedforward,
                    airframe_used=used, extra=extra or {})
-
-
-def settings_of(table: GainTable) -> CascadeSettings:
-    """The settings a cascade gain table records (its gains, height loop, rates, airframe)."""
-    extra = table.extra
-    values = {g.name: g.value for g in table.gains if g.name not in HEIGHT_GAINS}
-    gains = table.values()
-    att = extra.get("attitude_rate_hz")
-    return CascadeSettings(autopilot=str(extra.get("autopilot", "px4")), values=values,
-                           kp_z=float(gains.get("kp_z", 0.0)), kd_z=float(gains.get("kd_z", 0.0)),
-                           attitude_rate_hz=None if att is None or att == table.rate_hz
-                           else float(att), airframe=dict(extra.get("airframe", {})))
 
 
 def feedforward_of(table: GainTable) -> FeedForward | None:

@@ -13,7 +13,8 @@ from __future__ import annotations
 from typing import Any, Mapping
 
 from recoilctl.design.autopilot.allocation import PLANTS
-from recoilctl.design.autopilot.cascade import Cascade, CascadeSettings, cascade
+from recoilctl.design.autopilot.cascade import Cascade, cascade
+from recoilctl.design.autopilot.cascade_settings import CascadeSettings
 from recoilctl.design.controller import ControllerError
 from recoilctl.design.autopilot.feedforward import POST_S, feedforward_profile, played
 from recoilctl.design.kind import (CandidateBase, DesignFactory, DesignKind, DesignSpec, Option,

@@ -14,8 +14,9 @@ from __future__ import annotations
 from typing import Any, Mapping
 
 from recoilctl.design.autopilot.allocation import AUTOPILOTS, PLANTS
-from recoilctl.design.autopilot.cascade import (AXIS_STATES, Cascade, CascadeSettings, cascade,
-                                                feedforward_of, parameter_names, settings_of)
+from recoilctl.design.autopilot.cascade import Cascade, cascade, feedforward_of
+from recoilctl.design.autopilot.cascade_settings import (AXIS_STATES, CascadeSettings,
+                                                         parameter_names, settings_of)
 from recoilctl.design.autopilot.mapping import CascadeMapping, to_cascade, torque_attitude
 from recoilctl.design.controller import ControllerError
 from recoilctl.design.gains import GainTable
@@ -92,7 +93,7 @@ def rebuild(table: GainTable, model: PlantModel, op: OperatingPoint,
     extra = table.extra
     return cascade(model, op, settings=settings_of(table), rate_hz=table.rate_hz,
                    setpoint=extra.get("setpoint"), saturate=bool(extra.get("saturate", False)),
-                   kind=table.design, feedforward=feedforward_of(table),
+                   kind=table.kind, feedforward=feedforward_of(table),
                    extra={k: extra[k] for k in ("mapping", "feedforward_source") if k in extra})
 
 

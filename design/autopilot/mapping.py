@@ -44,8 +44,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from recoilctl.design.autopilot.allocation import airframe, wrench_matrix
-from recoilctl.design.autopilot.cascade import (DEFAULTS, HEIGHT_GAINS, CascadeSettings, ap_names,
-                                                parameter_names, px4_names)
+from recoilctl.design.autopilot.cascade_settings import (DEFAULTS, HEIGHT_GAINS, CascadeSettings,
+                                                         ap_names, parameter_names, px4_names)
 from recoilctl.design.controller import ControllerError
 from recoilctl.design.autopilot.ranges import RANGES
 from recoilctl.design.gains import GainTable, gain_matrices
@@ -139,7 +139,7 @@ def torque_attitude(table: GainTable, model: PlantModel, op: OperatingPoint) -> 
     axes = _axes(model)
     mass = _mass(model, op)
     values = table.values()
-    kind = table.design
+    kind = table.kind
     if kind == "pid":
         dropped = {k: v for k, v in values.items()
                    if v and (k.endswith("_x") or k == "ki_y")}

@@ -4,17 +4,18 @@ into a ``cascade`` design.
 
 A ``cascade``/``cascade-ff`` design of an autopilot exports its own parameters unchanged; every
 other design with an attitude block (pid, pd, lqr, place, and a cascade of the other autopilot)
-is mapped into the autopilot's cascade first (:mod:`recoilctl.design.autopilot.mapping`), and what the
-mapping could not match is recorded. The files hold only what the design sets: the attitude and
-rate-loop parameters, their filters, and the airframe the normalisation assumes (PX4
-``CA_ROTOR*``, ArduPilot ``FRAME_CLASS``/``FRAME_TYPE``); every value is range-checked against
-the autopilot's documented limits (:mod:`recoilctl.design.autopilot.ranges`).
+is mapped into the autopilot's cascade first (:mod:`recoilctl.design.autopilot.mapping`), and
+what the mapping could not match is recorded. The files hold only what the design sets: the
+attitude and rate-loop parameters, their filters, and the airframe the normalisation assumes
+(PX4 ``CA_ROTOR*``, ArduPilot ``FRAME_CLASS``/``FRAME_TYPE``); every value is range-checked
+against the autopilot's documented limits (:mod:`recoilctl.design.autopilot.ranges`).
 
 Run-folder layout (part of :mod:`recoilctl.job.run_folder`'s contract, written by
 :mod:`recoilctl.job.autopilot_verbs`): ``autopilot/<design>.px4.params``,
 ``autopilot/<design>.ardupilot.param``, for a profile
-``autopilot/<design>.<autopilot>.ff.csv`` and ``.ff.h``, and ``autopilot/index.json`` saying per design and autopilot what was written, the
-mapping's residual, or why nothing was (a range error).
+``autopilot/<design>.<autopilot>.ff.csv`` and ``.ff.h``, and ``autopilot/index.json`` saying
+per design and autopilot what was written, the mapping's residual, or why nothing was (a range
+error).
 """
 
 from __future__ import annotations
@@ -28,8 +29,9 @@ from recoilctl.base.io import read_text
 from recoilctl.base.version import __version__
 from recoilctl.design.autopilot.allocation import AUTOPILOTS, airframe, wrench_matrix
 from recoilctl.design.autopilot.ardupilot_params import from_ardupilot, to_ardupilot
-from recoilctl.design.autopilot.cascade import (CascadeSettings, cascade, feedforward_of,
-                                                parameter_names, settings_of)
+from recoilctl.design.autopilot.cascade import cascade, feedforward_of
+from recoilctl.design.autopilot.cascade_settings import (CascadeSettings, parameter_names,
+                                                         settings_of)
 from recoilctl.design.autopilot.cascade_kind import DEFAULT_HEIGHT
 from recoilctl.design.autopilot.feedforward import (in_autopilot_units, profile_c_array,
                                                     profile_csv)
@@ -72,7 +74,7 @@ class AutopilotExport:
 def cascade_settings(table: GainTable, model: PlantModel, op: OperatingPoint, autopilot: str
                      ) -> tuple[CascadeSettings, dict[str, Any]]:
     """The cascade of ``autopilot`` a design's table becomes, and the mapping residual."""
-    own = table.design in ("cascade", "cascade-ff") and \
+    own = table.kind in ("cascade", "cascade-ff") and \
         table.extra.get("autopilot") == autopilot
     if own:
         residual = (table.extra.get("mapping") or {}).get("residual") or {}
@@ -107,7 +109,7 @@ def export_design(name: str, table: GainTable, model: PlantModel, op: OperatingP
         raise ExportError(str(err)) from None
     values = file_values(settings, model)
     check_ranges(values, autopilot)
-    header = (f"{name}: {table.design} design as the {autopilot} cascade, plant {model.name}, "
+    header = (f"{name}: {table.kind} design as the {autopilot} cascade, plant {model.name}, "
               f"rate loop {table.rate_hz:g} Hz\nwritten by recoilctl {__version__}"
               + ("" if not residual else "\nmapped with a residual: see autopilot/index.json "
                  "or recoilctl export --json"))

@@ -66,7 +66,7 @@ def code_from_table(table: GainTable, model: PlantModel, op: OperatingPoint | No
     from recoilctl.design.registry import UnknownKindError, kind
 
     try:
-        if kind(table.design).codegen is None:
+        if kind(table.kind).codegen is None:
             return None
     except UnknownKindError:
         return None

@@ -223,7 +223,7 @@ def to_header(design: Controller | GainTable, *, study_params: Mapping[str, Any]
 
     study: list[tuple[str, Any]] = []
     flatten("study", doc["study"], study)
-    head = [f"/* Gain table of a {_c_comment(json.dumps(table.design))} design at "
+    head = [f"/* Gain table of a {_c_comment(json.dumps(table.kind))} design at "
             f"{table.rate_hz!r} Hz, written by {doc['generator']}.",
             *(f" * {_c_comment(k)} = {_c_comment(json.dumps(v))}" for k, v in study),
             f" * operating point: {_c_comment(json.dumps(op.get('model')))}, residual "

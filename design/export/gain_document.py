@@ -64,7 +64,7 @@ def document(table: GainTable, study_params: Mapping[str, Any]) -> dict[str, Any
     matrices = {m.name: {"rows": list(m.rows), "cols": list(m.cols),
                          "values": m.values.tolist()} for m in gain_matrices(table).values()}
     return {"format": FORMAT, "format_version": FORMAT_VERSION,
-            "generator": f"recoilctl {__version__}", "design": str(table.design),
+            "generator": f"recoilctl {__version__}", "design": str(table.kind),
             "rate_hz": float(table.rate_hz), "study": plain(study_params, "study_params"),
             "operating_point": plain(table.operating_point, "operating_point"),
             "gains": [{"name": str(g.name), "value": float(g.value), "unit": str(g.unit),
@@ -82,7 +82,7 @@ def from_document(doc: Any, source: str) -> ExportedTable:
     try:
         gains = tuple(Gain(str(g["name"]), float(g["value"]), str(g["unit"]),
                            str(g["multiplies"])) for g in doc["gains"])
-        table = GainTable(design=str(doc["design"]), rate_hz=float(doc["rate_hz"]),
+        table = GainTable(kind=str(doc["design"]), rate_hz=float(doc["rate_hz"]),
                           gains=gains, operating_point=dict(doc["operating_point"]),
                           extra=dict(doc["extra"]))
         study = dict(doc["study"])

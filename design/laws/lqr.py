@@ -131,7 +131,7 @@ class StateFeedback(Controller):
                  s.description if s in self.internal_states
                  else f"deviation of {s.name} from trim")
             for i, c in enumerate(self.controls) for j, s in enumerate(columns))
-        return GainTable(design=self.kind, rate_hz=self.rate_hz, gains=rows,
+        return GainTable(kind=self.kind, rate_hz=self.rate_hz, gains=rows,
                          operating_point=self.operating_point.as_dict(),
                          extra=dict(self.extra))
 

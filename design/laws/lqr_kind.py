@@ -79,7 +79,7 @@ def rebuild_state_feedback(table: GainTable, model: PlantModel, op: OperatingPoi
                               f"{', '.join(cols)}")
     gain = matrix.values[np.ix_([matrix.rows.index(r) for r in rows],
                                 [matrix.cols.index(c) for c in cols])]
-    return state_feedback(model, op, linearize(model, op), kind=table.design, gain=gain,
+    return state_feedback(model, op, linearize(model, op), kind=table.kind, gain=gain,
                           integral=integral, rate_hz=table.rate_hz,
                           saturate=bool(extra.get("saturate", False)), extra=extra)
 

@@ -100,7 +100,7 @@ class QuadPD(Controller):
         """The four gains with their units and what each multiplies."""
         rows = tuple(Gain(name, float(value), GAIN_UNITS[name], _MULTIPLIES[name])
                      for name, value in self.gains.items())
-        return GainTable(design="pd", rate_hz=self.rate_hz, gains=rows,
+        return GainTable(kind="pd", rate_hz=self.rate_hz, gains=rows,
                          operating_point=self.operating_point.as_dict(),
                          extra={"setpoint": dict(self.setpoint), "saturate": self.saturate,
                                 "euler_rates": "exact W^-1(phi, theta) omega"})

@@ -115,7 +115,7 @@ class PlanarPID(Controller):
             what = {"kp": "error in", "ki": "integral of the error in",
                     "kd": "rate of the error in"}[term]
             rows.append(Gain(name, float(value), GAIN_UNITS[name], f"{what} {axis}"))
-        return GainTable(design="pid", rate_hz=self.rate_hz, gains=tuple(rows),
+        return GainTable(kind="pid", rate_hz=self.rate_hz, gains=tuple(rows),
                          operating_point=self.operating_point.as_dict(),
                          extra={"setpoint": dict(self.setpoint),
                                 "saturate": self.settings.saturate,

@@ -336,6 +336,6 @@ class MPCController(Controller):
                           f"{c.unit}/({s.unit})", f"deviation of {s.name} from trim "
                           "(LQR fallback)")
                      for i, c in enumerate(self.controls) for j, s in enumerate(self.states))
-        return GainTable(design="mpc", rate_hz=self.rate_hz, gains=rows,
+        return GainTable(kind="mpc", rate_hz=self.rate_hz, gains=rows,
                          operating_point=self.operating_point.as_dict(),
                          extra=dict(self._table))

@@ -14,10 +14,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from recoilctl.campaign import monte_carlo as campaign
+from recoilctl.campaign.campaign_batches import run
+from recoilctl.campaign.campaign_plan import plan
+from recoilctl.campaign.campaign_summary import failures, summary
 from recoilctl.base.executors import executor
 from recoilctl.base.io import write_atomic
-from recoilctl.study.study_file import Study, StudyError, study_as_dict
+from recoilctl.study import Study, StudyError, study_as_dict
 
 RECORDS = "campaign.jsonl"
 SUMMARY = "summary.json"
@@ -74,7 +76,7 @@ def fly(study: Study, out: Path, *, samples: int | None = None,
     count = study.campaign.samples if samples is None else samples
     if count < 1:
         raise StudyError(f"--samples: must be at least 1 (got {count})")
-    plan = campaign.plan(study, designs=designs)
+    planned = plan(study, designs=designs)
     resolved = study_as_dict(study)
     records_path = out / RECORDS
     if resume:
@@ -97,15 +99,16 @@ def fly(study: Study, out: Path, *, samples: int | None = None,
 
     begin = time.perf_counter()
     with executor(kind, workers=workers, scheduler=scheduler) as (pool, used):
-        records = campaign.run(plan, records_path, samples=count, pool=pool, resume=resume,
-                               progress=count_flown, started=started)
+        records = run(planned, records_path, samples=count, pool=pool, resume=resume,
+                      progress=count_flown, started=started)
     seconds = time.perf_counter() - begin
     report = {"samples": count, "seed": study.campaign.seed, "executor": kind,
               "workers": used,
-              "distributions": {k: d.describe() for k, d in sorted(plan.distributions.items())},
-              "designs": campaign.summary(records, designs=list(plan.designs),
-                                          requirements=study.requirements),
-              "failures": campaign.failures(records), "seconds": seconds,
+              "distributions": {k: d.describe()
+                                for k, d in sorted(planned.distributions.items())},
+              "designs": summary(records, designs=list(planned.designs),
+                                 requirements=study.requirements),
+              "failures": failures(records), "seconds": seconds,
               "samples_per_s": flown / seconds if seconds and flown else None}
     write_atomic(out / SUMMARY, json.dumps(report, indent=1, allow_nan=False))
     return CampaignResult(records=records, report=report)

@@ -3,9 +3,9 @@
 
 Every design is built on the nominal study as the main job validated it, its shots' timing
 planned against the campaign's latency spread
-(:func:`recoilctl.campaign.monte_carlo.planned_timing`); what varies is the world
-(:mod:`recoilctl.campaign.monte_carlo`), and each world flies the study's own scenario (its shots,
-not the main job's burst). A sample *meets the tolerances* when it meets the study's
+(:func:`recoilctl.campaign.campaign_plan.planned_timing`); what varies is the world
+(:mod:`recoilctl.campaign.campaign_worlds`), and each world flies the study's own scenario
+(its shots, not the main job's burst). A sample *meets the tolerances* when it meets the study's
 ``[requirements]`` as the nominal verdict judges a burst
 (:func:`recoilctl.validate.requirements.sample_check`): the design held, every exit error within
 ``exit_tol_deg``, within ``station_m`` of the station and ``max_tilt_deg`` of level over the run,
@@ -16,16 +16,19 @@ probability of meeting them (over every sample drawn: one that could not be flow
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
-from recoilctl.campaign import monte_carlo as campaign
+from recoilctl.campaign.campaign_batches import fly_in_memory
+from recoilctl.campaign.campaign_plan import Plan, model_of, plan_of
+from recoilctl.campaign.campaign_summary import failures, summary, worst
 from recoilctl.design.gains import ExportError, GainTable
 from recoilctl.design.rebuild import rebuild
 from recoilctl.base.executors import SerialExecutor
-from recoilctl.study.study_file import Study
+from recoilctl.study import Study
 from recoilctl.validate.requirements import Requirements
 from recoilctl.validate.scenario import Scenario
 
@@ -47,8 +50,9 @@ class Robustness:
     distributions : Mapping[str, str]
         What each sample draws, by study key, as the study writes it.
     designs : Mapping[str, dict]
-        Per design the campaign summary (:func:`recoilctl.campaign.monte_carlo.summary`), its
-        ``p_meets_tolerances`` among it.
+        Per design the campaign summary
+        (:func:`recoilctl.campaign.campaign_summary.summary`), its ``p_meets_tolerances``
+        among it.
     values : Mapping[str, Mapping[str, list]]
         Per design each of :data:`DISTRIBUTED` over the samples drawn (None where a sample has
         none: not flown, or e.g. no recovery).
@@ -92,7 +96,7 @@ class Robustness:
                 "verdict": {"best": self.best, "text": self.text}, "seconds": self.seconds}
 
 
-def flyable(tables: Mapping[str, GainTable | None], plan: campaign.Plan
+def flyable(tables: Mapping[str, GainTable | None], plan: Plan
             ) -> tuple[dict[str, GainTable], dict[str, str]]:
     """The designs a campaign can rebuild in its workers, and why each other one is left out."""
     ok: dict[str, GainTable] = {}
@@ -102,8 +106,7 @@ def flyable(tables: Mapping[str, GainTable | None], plan: campaign.Plan
             skipped[name] = "no gain table (the design failed to build)"
             continue
         try:
-            rebuild(table, campaign.model_of(plan), plan.op,
-                    study_params=plan.study_params)
+            rebuild(table, model_of(plan), plan.op, study_params=plan.study_params)
         except ExportError as err:
             skipped[name] = f"its gain table does not rebuild ({err})"
             continue
@@ -112,7 +115,8 @@ def flyable(tables: Mapping[str, GainTable | None], plan: campaign.Plan
 
 
 def assess(study: Study, tables: Mapping[str, GainTable | None], *, samples: int,
-           pool: Executor | None = None, progress: Callable[[int], None] | None = None,
+           plan: Plan | None = None, pool: Executor | None = None,
+           progress: Callable[[int], None] | None = None,
            clock: Callable[[], float] | None = None) -> Robustness:
     """Fly ``tables`` (the run's designs) in ``samples`` worlds of the study's campaign.
 
@@ -124,6 +128,10 @@ def assess(study: Study, tables: Mapping[str, GainTable | None], *, samples: int
         The designs as validated, in comparison order.
     samples : int
         Worlds per design.
+    plan : Plan, optional
+        The campaign's worlds as the caller planned them on the study's plant, trim and
+        scenario (:func:`~recoilctl.campaign.campaign_plan.plan_of`; its designs are replaced
+        by those of ``tables`` that rebuild); default: planned here.
     pool : concurrent.futures.Executor, optional
         Where the batches run (default: this process).
     progress : callable, optional
@@ -133,24 +141,25 @@ def assess(study: Study, tables: Mapping[str, GainTable | None], *, samples: int
     """
     clock = clock or time.perf_counter
     begin = clock()
-    plan = campaign.plan_of(study, {})
+    if plan is None:
+        plan = plan_of(study, {})
     ok, skipped = flyable(tables, plan)
-    plan = campaign.plan_of(study, ok, op=plan.op, scenario=plan.scenario)
-    records = campaign.fly(plan, samples=samples, pool=pool or SerialExecutor(),
-                           progress=progress)
-    summary = campaign.summary(records, designs=list(ok), requirements=study.requirements)
+    plan = dataclasses.replace(plan, designs=ok)
+    records = fly_in_memory(plan, samples=samples, pool=pool or SerialExecutor(),
+                            progress=progress)
+    summarised = summary(records, designs=list(ok), requirements=study.requirements)
     values: dict[str, dict[str, list[float | None]]] = {}
     for name in ok:
         drawn = [r.get("metrics") or {} for r in records if r["design"] == name]
         values[name] = {m: [f.get(m) for f in drawn] for m in DISTRIBUTED}
-    best, text = _verdict(summary, samples, study.requirements, plan.scenario)
+    best, text = _verdict(summarised, samples, study.requirements, plan.scenario)
     return Robustness(
         samples=samples, seed=study.campaign.seed,
         distributions={k: d.describe() for k, d in sorted(plan.distributions.items())},
-        designs=summary, values=values,
+        designs=summarised, values=values,
         worst={name: [{"sample": r["sample"], "draw": r["draw"], "metrics": r["metrics"]}
-                      for r in campaign.worst(records, name, count=WORST)] for name in ok},
-        skipped=skipped, failures=campaign.failures(records),
+                      for r in worst(records, name, count=WORST)] for name in ok},
+        skipped=skipped, failures=failures(records),
         scenario=flown_scenario(plan.scenario), best=best, text=text, seconds=clock() - begin)
 
 

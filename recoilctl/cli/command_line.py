@@ -21,13 +21,13 @@ from recoilctl.base.interrupts import stop_if, watching
 from recoilctl.cli.launch import INTERRUPTED
 from recoilctl.base.version import __version__
 
-_USER_ERRORS = (("recoilctl.study.study_file", "StudyError"),
+_USER_ERRORS = (("recoilctl.study.schema", "StudyError"),
                 ("recoilctl.ocp.plants.params", "ParameterError"),
                 ("recoilctl.ocp.plants.trim", "TrimError"),
                 ("recoilctl.design.controller", "ControllerError"),
                 ("recoilctl.ocp.recoil.pulse", "RecoilError"),
                 ("recoilctl.design.stability", "UnstableError"),
-                ("recoilctl.design.analogy.tuning", "TuningError"),
+                ("recoilctl.design.analogy.tuning_error", "TuningError"),
                 ("recoilctl.design.codegen.cwrite", "CodegenError"),
                 ("recoilctl.base.executors", "ExecutorError"))
 """The errors that mean bad input (one line, exit 2): each one's module and name."""

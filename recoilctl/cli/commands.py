@@ -22,7 +22,7 @@ from recoilctl.cli import text
 from recoilctl.job.autopilot_verbs import export_verb, import_verb
 from recoilctl.benchmarks.reproduce import reproduction_page
 from recoilctl.benchmarks.verb import bench
-from recoilctl.campaign.monte_carlo import read_records
+from recoilctl.campaign.campaign_batches import read_records
 from recoilctl.campaign.campaign_folder import RECORDS, fly
 from recoilctl.job.compare import compare_runs, load_metrics
 from recoilctl.design.gains import ExportError
@@ -32,7 +32,7 @@ from recoilctl.base.io import write_atomic
 from recoilctl.job.pipeline import run
 from recoilctl.job.run_folder import check_target, write_run
 from recoilctl.report import write_report
-from recoilctl.study.study_file import Study, StudyError, load_study
+from recoilctl.study import Study, StudyError, load_study
 from recoilctl.sweep.sweep_folder import run_sweep
 from recoilctl.sweep.space import parse_range, parse_values
 from recoilctl.job.verbs import codegen_report, design_report
@@ -42,7 +42,7 @@ def _study(args: argparse.Namespace, *switch: str) -> Study:
     return load_study(args.study, switch + tuple(args.set))
 
 
-def _kind(args: argparse.Namespace) -> str:
+def _executor_name(args: argparse.Namespace) -> str:
     """The executor asked for: ``--executor``, else dask with ``--scheduler``, else processes."""
     return args.executor or ("dask" if args.scheduler else "processes")
 
@@ -96,10 +96,10 @@ def cmd_run(args: argparse.Namespace) -> int:
             flown = _counter(bar, f"campaign: {{}} samples flown ({args.campaign} per design)")
             result = run(study, quick=args.quick, designs=names,
                          progress=bar.set_description_str,
-                         workers=1 if _kind(args) == "serial" else
+                         workers=1 if _executor_name(args) == "serial" else
                          args.workers or default_workers(),
                          campaign=args.campaign or 0,
-                         pool=lambda: executor(_kind(args), workers=args.workers,
+                         pool=lambda: executor(_executor_name(args), workers=args.workers,
                                                scheduler=args.scheduler), flown=flown)
         stop_if(interrupted)
         write_run(result, out)
@@ -172,8 +172,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         try:
             result = fly(_study(args), out, samples=args.samples,
                          designs=tuple(args.designs.split(",")) if args.designs else None,
-                         kind=_kind(args), workers=args.workers, scheduler=args.scheduler,
-                         resume=args.resume, progress=bar.update,
+                         kind=_executor_name(args), workers=args.workers,
+                         scheduler=args.scheduler, resume=args.resume, progress=bar.update,
                          started=lambda total: bar.reset(total=total))
         except KeyboardInterrupt:
             kept = len(read_records(out / RECORDS))
@@ -192,9 +192,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     with tqdm(disable=not sys.stderr.isatty(), file=sys.stderr, unit="point",
               smoothing=0.05) as bar:
         result = run_sweep(args.study, tuple(args.set), axes, out, lhs=args.lhs,
-                           seed=args.seed, samples=args.samples, kind=_kind(args),
-                           workers=args.workers, scheduler=args.scheduler,
-                           progress=bar.update, started=lambda total: bar.reset(total=total))
+                           seed=args.seed, samples=args.samples,
+                           executor_name=_executor_name(args), workers=args.workers,
+                           scheduler=args.scheduler, progress=bar.update, started=lambda total: bar.reset(total=total))
     _emit(args, result.report, lambda: text.sweep(result.report, out))
     return 0 if result.report["counts"]["ok"] else 1  # no point flew: nothing to compare
 

@@ -22,12 +22,13 @@ from recoilctl.linearize.linear_model import linearize
 from recoilctl.ocp.plants.model import PlantModel
 from recoilctl.ocp.plants.trim import OperatingPoint, operating_point
 from recoilctl.study.build import analogy_tuning, build_plant, design_candidates
-from recoilctl.study.study_file import Study
+from recoilctl.study import Study
 
-def write_run_autopilot(folder: Path, designs: dict[str, GainTable], study: Study) -> None:
-    """Write ``autopilot/`` of a run folder (module docstring)."""
-    model = build_plant(study)
-    op = operating_point(model)
+
+def write_run_autopilot(folder: Path, designs: dict[str, GainTable], *, model: PlantModel,
+                        op: OperatingPoint) -> None:
+    """Write ``autopilot/`` of a run folder (module docstring): ``designs`` mapped on the
+    plant ``model`` and its trim ``op`` the main job built them on."""
     files, _ = run_folder_files(designs, model, op)
     for rel, text in files.items():
         write_atomic(folder / "autopilot" / rel, text)

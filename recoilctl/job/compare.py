@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from recoilctl.study.study_file import StudyError
+from recoilctl.study import StudyError
 
 
 def load_metrics(run_dir: str | Path) -> dict[str, Any]:

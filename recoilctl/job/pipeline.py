@@ -6,7 +6,10 @@ of each design (single shot, trigger delays, a burst, the firing interval) and, 
 same workers, the physical-limit OCPs and the tuning's nonlinear check -> the verdict -> with
 ``campaign``, the robustness campaign (:mod:`recoilctl.campaign.robustness`). :func:`run` returns a
 :class:`RunResult`, which serialises to the run folder's ``results.json`` and ``metrics.json``
-(:mod:`recoilctl.job.run_folder` writes the folder). Nothing here reads or writes a file.
+(:mod:`recoilctl.job.run_folder` writes the folder). The study's plant, trim, scenario and
+judging are built once and handed down: to the validation, to the campaign's plan
+(:func:`recoilctl.campaign.campaign_plan.plan_of`) and, in the :class:`RunResult`, to the run
+folder's writer. Nothing here reads or writes a file.
 """
 
 from __future__ import annotations
@@ -24,7 +27,6 @@ import numpy as np
 from recoilctl.study.build import (analogy_tuning, build_controller, build_judging, build_plant,
                                    build_scenario, design_candidates, launcher_direction, rate_of,
                                    select, tuning_check)
-from recoilctl.campaign.monte_carlo import planned_timing
 from recoilctl.design.analogy.tuning import TuningResult
 from recoilctl.base.executors import SerialExecutor
 from recoilctl.base.interrupts import stop_if, watching
@@ -32,8 +34,9 @@ from recoilctl.linearize.analysis import LinearAnalysis, analyse
 from recoilctl.ocp.limit.single_shot import physical_limit
 from recoilctl.ocp.plants.model import PlantModel
 from recoilctl.ocp.plants.trim import OperatingPoint, operating_point
+from recoilctl.campaign.campaign_plan import plan_of, planned_timing
 from recoilctl.campaign.robustness import Robustness, assess
-from recoilctl.study.study_file import Study, StudyError, study_as_dict
+from recoilctl.study import Study, StudyError, study_as_dict
 from recoilctl.validate.confirm import NonlinearCheck, tuning_with_check
 from recoilctl.validate.firing import FiringInterval, FiringSearch
 from recoilctl.validate.limit_firing import limit_firing_interval
@@ -141,6 +144,11 @@ class RunResult:
     ----------
     study : Study
         The study as run.
+    model : PlantModel
+        Its plant model, as the job built it (the run folder's C code and autopilot files are
+        made on it).
+    op : OperatingPoint
+        The plant's trim the designs were built around.
     quick : bool
         Whether the reduced scenarios (:data:`QUICK`) were used.
     versions : Mapping[str, str]
@@ -160,6 +168,8 @@ class RunResult:
     """
 
     study: Study
+    model: PlantModel = dataclasses.field(repr=False)
+    op: OperatingPoint = dataclasses.field(repr=False)
     quick: bool
     versions: Mapping[str, str]
     linear: LinearAnalysis
@@ -220,12 +230,16 @@ def run_scenarios(study: Study, model: PlantModel, op: OperatingPoint, *, quick:
     StudyError
         For a scenario without shots.
     """
+    return _run_scenarios(study, build_scenario(study, model, op), quick=quick)
+
+
+def _run_scenarios(study: Study, base: Scenario, *, quick: bool) -> RunScenarios:
+    """:func:`run_scenarios` from the study's scenario ``base``, built already."""
     spec = study.scenario
     if not spec.shots:
         raise StudyError("scenario.shots: run compares designs through a shot; give at least "
                          "one (and a [launcher])")
     first = spec.shots[0]
-    base = build_scenario(study, model, op)
     t_single = first + QUICK["after_shot_s"] if quick else spec.t_end
     single = dataclasses.replace(base, shots=(first,), trigger_jitter=0.0,
                                  t_end=max(t_single, first + 0.01))
@@ -345,11 +359,14 @@ def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = 
                 progress(name)
 
         try:
+            # The study's plant, trim, scenario and judging, built once and handed down.
             model = build_plant(study)
             op = operating_point(model)
-            scenarios = run_scenarios(study, model, op, quick=quick)
+            nominal = build_scenario(study, model, op)
+            scenarios = _run_scenarios(study, nominal, quick=quick)
+            judging = build_judging(study)
             stage("linearise")
-            controller = build_controller(study, model, op)
+            controller = build_controller(study, model, op, plan=shot_plan(nominal))
             linear = analyse(model, op, controller=controller if controller is not None
                              and controller.law is not None else None)
             stage("analogy tuning")
@@ -368,7 +385,7 @@ def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = 
             # The physical-limit OCPs and the tuning's nonlinear check (which decides no
             # gain) run beside the designs, in the same workers.
             results, (limit, check) = validate_beside(
-                model, op, candidates, scenarios, build_judging(study),
+                model, op, candidates, scenarios, judging,
                 launcher_direction=launcher_direction(study),
                 progress=(lambda name: stage(name if name.startswith("physical limit")
                                              else f"design {name}")) if progress else None,
@@ -378,7 +395,9 @@ def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = 
             robust = None
             if campaign:
                 stage(f"campaign of {campaign} samples")
-                timing = planned_timing(study, build_scenario(study, model, op))
+                worlds = plan_of(study, {}, model=model, op=op, scenario=nominal,
+                                 judging=judging)
+                timing = planned_timing(worlds.scenario, worlds.distributions)
                 recorded = shot_plan(scenarios.single)
                 # A design planned as it was validated is not built again.
                 same = (timing.due, timing.jitter) == (recorded.due, recorded.jitter)
@@ -386,14 +405,13 @@ def run(study: Study, *, quick: bool = False, designs: tuple[str, ...] | None = 
                            if same else timing.build(candidates[n]).gain_table()
                            for n, d in results.items()}
                 with (pool or (lambda: nullcontext((SerialExecutor(), 1))))() as (where, _):
-                    robust = assess(study, planned, samples=campaign, pool=where,
+                    robust = assess(study, planned, samples=campaign, plan=worlds, pool=where,
                                     progress=flown)
         except Exception:
             stop_if(interrupted)
             raise
         stop_if(interrupted)
     results = _with_gaps(results, limit)
-    return RunResult(study=study, quick=quick, versions=versions(), linear=linear,
-                     tuning=tuning, designs=results, limit=limit,
-                     verdict=verdict(results, study.requirements),
-                     robustness=robust)
+    return RunResult(study=study, model=model, op=op, quick=quick, versions=versions(),
+                     linear=linear, tuning=tuning, designs=results, limit=limit,
+                     verdict=verdict(results, study.requirements), robustness=robust)

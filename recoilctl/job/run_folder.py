@@ -23,7 +23,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from recoilctl.study.build import build_plant, export_params
+from recoilctl.study.build import export_params
 from recoilctl.design.codegen import CodegenError, code_from_table
 from recoilctl.design.export import c_identifier, export_all
 from recoilctl.base.executors import fork_map
@@ -31,7 +31,7 @@ from recoilctl.job.autopilot_verbs import write_run_autopilot
 from recoilctl.base.io import write_atomic
 from recoilctl.job.pipeline import RunResult
 from recoilctl.report import figure_names, render_figure, write_report
-from recoilctl.study.study_file import StudyError, study_as_dict
+from recoilctl.study import StudyError, study_as_dict
 
 RUN_MARKER = "results.json"
 """The file that makes a folder a run folder."""
@@ -56,15 +56,16 @@ def _dump(data: Any, *, indent: int | None = 1) -> str:
 
 
 def _write_designs(folder: Path, result: RunResult) -> None:
-    """Every design's gain table exports, C module, trajectory and autopilot files."""
+    """Every design's gain table exports, C module, trajectory and autopilot files, made on
+    the plant model and trim the job built."""
     params = export_params(result.study)
     for name, design in result.designs.items():
         if design.gain_table is not None:
             export_all(design.gain_table, folder / "gains", name=name, study_params=params,
                        prefix=f"{c_identifier(name)}_")
             try:
-                code = code_from_table(design.gain_table, build_plant(result.study), None,
-                                       name=name, study_params=params)
+                code = code_from_table(design.gain_table, result.model, None, name=name,
+                                       study_params=params)
             except CodegenError:
                 code = None  # the gain table does not determine this design's code
             if code is not None:
@@ -72,7 +73,7 @@ def _write_designs(folder: Path, result: RunResult) -> None:
         if design.trajectory is not None:
             write_atomic(folder / "trajectories" / f"{name}.csv", design.trajectory.to_csv())
     write_run_autopilot(folder, {n: d.gain_table for n, d in result.designs.items()
-                                 if d.gain_table is not None}, result.study)
+                                 if d.gain_table is not None}, model=result.model, op=result.op)
 
 
 def _write_part(job: tuple[Path, RunResult, dict[str, Any]], part: str | None

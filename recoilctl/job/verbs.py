@@ -1,7 +1,7 @@
 """The study verbs' results as JSON-ready data: ``linearize``, ``simulate``, ``tune``, ``design``,
 ``codegen``.
 
-Each function takes a :class:`~recoilctl.study.study_file.Study` and returns what the verb prints
+Each function takes a :class:`~recoilctl.study.schema.Study` and returns what the verb prints
 with ``--json`` (the keys are a public contract); :mod:`recoilctl.cli.text` prints the same for
 people.
 """
@@ -19,7 +19,7 @@ from recoilctl.linearize.analysis import analyse
 from recoilctl.linearize.linear_model import linearize
 from recoilctl.ocp.plants.trim import operating_point
 from recoilctl.job.pipeline import recorded_plan
-from recoilctl.study.study_file import Study, StudyError
+from recoilctl.study import Study, StudyError
 from recoilctl.validate.evaluate import evaluate
 
 
@@ -63,10 +63,11 @@ def tune_report(study: Study) -> dict[str, Any]:
 
 def design_report(study: Study) -> dict[str, Any]:
     """The gain table of the study's design (and its continuous closed loop's poles when the
-    design has a closed-form law)."""
+    design has a closed-form law), built for the shots the main job records its designs for
+    (:func:`recoilctl.job.pipeline.recorded_plan`), as ``codegen`` and ``export`` build it."""
     model = build_plant(study)
     op = operating_point(model)
-    controller = build_controller(study, model, op)
+    controller = build_controller(study, model, op, plan=recorded_plan(study, model, op))
     if controller is None:
         raise StudyError("controller: missing section [controller] (give controller.kind, or "
                          "--method)")

@@ -1,6 +1,6 @@
 """From a study to the stages' values: plant, design, scenario, judging, candidates, tuning.
 
-The one place that reads a :class:`~recoilctl.study.study_file.Study` on behalf of the stages, which
+The one place that reads a :class:`~recoilctl.study.schema.Study` on behalf of the stages, which
 take plain values and never a study.
 """
 
@@ -19,7 +19,8 @@ from recoilctl.ocp.plants.model import PlantModel
 from recoilctl.ocp.recoil.mount import recoil_input
 from recoilctl.ocp.plants.catalog import PLANTS
 from recoilctl.ocp.plants.trim import OperatingPoint
-from recoilctl.study.study_file import DEFAULT_RATE_HZ, Study, StudyError, study_as_dict
+from recoilctl.study.resolved import study_as_dict
+from recoilctl.study.schema import DEFAULT_RATE_HZ, Study, StudyError
 from recoilctl.validate.confirm import NonlinearCheck, check_nonlinear, tuning_with_check
 from recoilctl.validate.evaluate import Judging
 from recoilctl.validate.scenario import Scenario
@@ -65,9 +66,12 @@ def design_spec(study: Study, model: PlantModel, op: OperatingPoint, *,
 
 
 def build_controller(study: Study, model: PlantModel, op: OperatingPoint, *,
-                     plan: ShotPlan | None = None) -> Controller | None:
+                     plan: ShotPlan | None = None,
+                     timing: tuple[tuple[float, ...], float] | None = None
+                     ) -> Controller | None:
     """The study's controller around ``op`` (``None`` when the study has none), told the
-    shots of ``plan`` (default: the study's scenario's).
+    shots of ``plan`` (default: the study's scenario's), or ``timing``'s ``(shots [s],
+    jitter [s])``: the times the shots are due, latency included.
 
     Raises
     ------
@@ -76,6 +80,8 @@ def build_controller(study: Study, model: PlantModel, op: OperatingPoint, *,
     """
     if study.controller is None:
         return None
+    if timing is not None:
+        plan = ShotPlan(commanded=tuple(timing[0]), jitter=timing[1])
     return _built(study, design_spec(study, model, op, plan=plan))
 
 
@@ -128,10 +134,12 @@ def design_candidates(study: Study, model: PlantModel, op: OperatingPoint, *,
     """
     designs: dict[str, DesignFactory] = {}
     if study.controller is not None:
-        # A factory is told what is due, not the plan it was derived from.
+        # A factory is told what is due, not the plan it was derived from: the spec's own
+        # shots are each call's.
+        own = design_spec(study, model, op, plan=ShotPlan())
         designs[f"study-{study.controller.kind}"] = (
-            lambda due, jitter: _built(study, dataclasses.replace(
-                design_spec(study, model, op), shots=due, jitter=jitter)))
+            lambda due, jitter: _built(study, dataclasses.replace(own, shots=due,
+                                                                  jitter=jitter)))
     base = CandidateBase(model=model, op=op, rate_hz=rate_of(study),
                          pulse=study.launcher.pulse if study.launcher else None,
                          recoil_input=kick(study, model), tuned=tuned)

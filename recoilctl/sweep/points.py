@@ -3,20 +3,20 @@ or by a small campaign.
 
 A point is the study with the point's overrides (:mod:`recoilctl.sweep.space`); its design is
 the study's own controller (``study-<kind>``), built on the point's nominal study and rebuilt
-from its gain table as a campaign flies it (:func:`recoilctl.campaign.monte_carlo.plan`,
-:func:`recoilctl.campaign.monte_carlo.run_task`). Nominally (``samples = 0``) a point flies the
-study's own world once: campaign sample 0 without spreads, so that sensor noise, if the study has
-any, is the same at every point. With ``samples = M`` it flies the study's campaign of ``M`` samples
-in the campaign's batches; every point draws the same worlds (common random numbers), so two
-points differ by their design, not by their luck.
+from its gain table as a campaign flies it (:func:`recoilctl.campaign.campaign_plan.plan`,
+:func:`recoilctl.campaign.campaign_flights.run_task`). Nominally (``samples = 0``) a point flies
+the study's own world once: campaign sample 0 without spreads, so that sensor noise, if the
+study has any, is the same at every point. With ``samples = M`` it flies the study's campaign of
+``M`` samples in the campaign's batches; every point draws the same worlds (common random
+numbers), so two points differ by their design, not by their luck.
 
 A point's status is ``ok``; ``unstable`` (its nominal flight diverged); ``failed`` (its design
 could not be built or it could not be flown, the error kept); or ``invalid`` (its study is
-invalid). Its objectives, all minimised, are :data:`OBJECTIVES`, in a campaign each one's
-95 % quantile in the campaign's summary (:func:`recoilctl.campaign.monte_carlo.summary`, over the
-samples drawn: a sample without a value -- not flown, no recovery, no shot before diverging --
-counts as the worst, :mod:`recoilctl.validate.statistics`). The Pareto front is taken over the
-points that flew (``ok``).
+invalid). Its objectives, all minimised, are :data:`OBJECTIVES`, in a campaign each one's 95 %
+quantile in the campaign's summary (:func:`recoilctl.campaign.campaign_summary.summary`, over
+the samples drawn: a sample without a value -- not flown, no recovery, no shot before diverging
+-- counts as the worst, :mod:`recoilctl.validate.statistics`). The Pareto front is taken over
+the points that flew (``ok``).
 """
 
 from __future__ import annotations
@@ -28,10 +28,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from recoilctl.campaign import monte_carlo as campaign
+from recoilctl import campaign
 from recoilctl.base.executors import finished_tasks
 from recoilctl.sweep.pareto import pareto_front
-from recoilctl.study.study_file import Study, StudyError, load_study
+from recoilctl.study import Study, StudyError, load_study
 from recoilctl.sweep.space import Point
 
 OBJECTIVES = ("exit_error_deg", "peak_deviation_deg", "peak_position_excursion_m",
@@ -44,8 +44,8 @@ MAX_CHUNK = 8
 
 
 @dataclass(frozen=True)
-class Judged:
-    """One point of a sweep, judged (module docstring).
+class FlownPoint:
+    """One point of a sweep, flown (module docstring).
 
     Parameters
     ----------
@@ -118,13 +118,13 @@ def screen(path: str | Path | None, overrides: Sequence[str], points: Sequence[P
     return errors
 
 
-def judge_point(path: str | Path | None, overrides: Sequence[str], point: Point, *,
-                samples: int) -> Judged:
+def fly_point(path: str | Path | None, overrides: Sequence[str], point: Point, *,
+              samples: int) -> FlownPoint:
     """Design and fly one point (module docstring)."""
     try:
         study = point_study(path, overrides, point)
     except StudyError as err:
-        return Judged(point.index, "invalid", None, {}, str(err))
+        return FlownPoint(point.index, "invalid", None, {}, str(err))
     name = f"study-{study.controller.kind}"
     try:
         plan = campaign.plan(study, designs=[name])
@@ -137,32 +137,32 @@ def judge_point(path: str | Path | None, overrides: Sequence[str], point: Point,
                        for r in campaign.run_task(plan, name, list(range(
                            start, min(start + campaign.BATCH, samples))))]
     except Exception as err:  # noqa: BLE001 -- a point that cannot be built or flown is kept
-        return Judged(point.index, "failed", name, {}, f"{type(err).__name__}: {err}")
+        return FlownPoint(point.index, "failed", name, {}, f"{type(err).__name__}: {err}")
     flown = [r["metrics"] for r in records if "metrics" in r]
     if not flown:
-        return Judged(point.index, "failed", name, {}, records[0].get("error"))
+        return FlownPoint(point.index, "failed", name, {}, records[0].get("error"))
     if not samples:
         (m,) = flown
-        return Judged(point.index, "ok" if m["status"] == "ok" else "unstable", name,
+        return FlownPoint(point.index, "ok" if m["status"] == "ok" else "unstable", name,
                       {c: m.get(c) for c in campaign.METRICS})
     summary = campaign.summary(records, designs=[name], requirements=study.requirements)[name]
     metrics: dict[str, Any] = {f"{metric}_{key}": (summary["summary"][metric] or {}).get(key)
                                for metric in campaign.METRICS for key in ("p50", "p95")}
     metrics.update({k: summary[k] for k in ("p_exit_within_tol", "p_meets_tolerances",
                                              "unstable", "failed")})
-    return Judged(point.index, "ok", name, metrics)
+    return FlownPoint(point.index, "ok", name, metrics)
 
 
-def judge_points(path: str | Path | None, overrides: Sequence[str], points: Sequence[Point],
-                 samples: int) -> list[Judged]:
-    """One task: the points ``points`` judged one after the other."""
-    return [judge_point(path, overrides, p, samples=samples) for p in points]
+def fly_points(path: str | Path | None, overrides: Sequence[str], points: Sequence[Point],
+               samples: int) -> list[FlownPoint]:
+    """One task: the points ``points`` flown one after the other."""
+    return [fly_point(path, overrides, p, samples=samples) for p in points]
 
 
-def run(path: str | Path | None, overrides: Sequence[str], points: Sequence[Point], *,
-        samples: int, pool: Executor, workers: int,
-        progress: Callable[[int], None] | None = None) -> list[Judged]:
-    """Judge every point on ``pool``; returns them in point order.
+def fly_all(path: str | Path | None, overrides: Sequence[str], points: Sequence[Point], *,
+            samples: int, pool: Executor, workers: int,
+            progress: Callable[[int], None] | None = None) -> list[FlownPoint]:
+    """Fly every point on ``pool``; returns them in point order.
 
     Nominal points go out several to a task (at most :data:`MAX_CHUNK`, about four tasks per
     worker), a campaign point alone; a task that fails records its points as failed.
@@ -174,21 +174,21 @@ def run(path: str | Path | None, overrides: Sequence[str], points: Sequence[Poin
     """
     size = 1 if samples else max(1, min(MAX_CHUNK, math.ceil(len(points) / (4 * workers))))
     chunks = [list(points[i:i + size]) for i in range(0, len(points), size)]
-    done: dict[int, Judged] = {}
+    done: dict[int, FlownPoint] = {}
     jobs = [(i, (path, tuple(overrides), chunk, samples)) for i, chunk in enumerate(chunks)]
-    for i, future in finished_tasks(pool, judge_points, jobs):
+    for i, future in finished_tasks(pool, fly_points, jobs):
         try:
-            judged = future.result()
+            batch = future.result()
         except Exception as err:  # noqa: BLE001 -- a failed task's points
-            judged = [Judged(p.index, "failed", None, {}, f"{type(err).__name__}: {err}")
-                      for p in chunks[i]]
-        done.update((j.index, j) for j in judged)
+            batch = [FlownPoint(p.index, "failed", None, {}, f"{type(err).__name__}: {err}")
+                     for p in chunks[i]]
+        done.update((j.index, j) for j in batch)
         if progress:
-            progress(len(judged))
+            progress(len(batch))
     return [done[p.index] for p in points]
 
 
-def front(judged: Sequence[Judged], samples: int) -> list[int]:
+def front(points: Sequence[FlownPoint], samples: int) -> list[int]:
     """Indices of the points on the Pareto front of :func:`objective_columns`."""
-    flown = [j for j in judged if j.status == "ok"]
+    flown = [j for j in points if j.status == "ok"]
     return [flown[i].index for i in pareto_front([j.objectives(samples) for j in flown])]

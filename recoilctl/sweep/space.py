@@ -22,7 +22,7 @@ from typing import Any, Sequence
 import numpy as np
 from scipy.stats import qmc
 
-from recoilctl.study.study_file import StudyError
+from recoilctl.study import StudyError
 
 GRID_POINTS = 5
 """Grid points on a range that gives no count."""

@@ -4,7 +4,7 @@ asked for.
 The folder holds ``sweep.csv`` (one row per point: the swept values, status, design, metrics,
 error), ``pareto.csv`` (the rows on the Pareto front, :mod:`recoilctl.sweep.points`), ``sweep.json``
 (the object ``--json`` prints) and ``study.json`` (the study as resolved, before the points'
-overrides). Every file is written once every point is judged: an interrupted sweep writes
+overrides). Every file is written once every point is flown: an interrupted sweep writes
 nothing, and input that is wrong for every point is refused before anything flies.
 """
 
@@ -19,11 +19,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from recoilctl.campaign import monte_carlo as campaign
-from recoilctl.sweep import points as sweep
+from recoilctl import campaign
+from recoilctl.sweep import points as sweep_points
 from recoilctl.base.executors import executor
 from recoilctl.base.io import write_atomic
-from recoilctl.study.study_file import StudyError, load_study, study_as_dict
+from recoilctl.study import StudyError, load_study, study_as_dict
 from recoilctl.sweep.space import Axis, Point, grid, latin_hypercube
 
 TABLE = "sweep.csv"
@@ -39,14 +39,14 @@ class SweepResult:
     ----------
     points : list of Point
         The points, in table order.
-    judged : list of Judged
-        Each point judged, in the same order.
+    flown : list of FlownPoint
+        Each point flown, in the same order.
     report : dict
         The ``sweep.json`` object.
     """
 
     points: list[Point]
-    judged: list[sweep.Judged]
+    flown: list[sweep_points.FlownPoint]
     report: dict[str, Any]
 
 
@@ -80,7 +80,7 @@ def _csv(rows: Sequence[dict[str, Any]], keys: Sequence[str], metrics: Sequence[
 
 def run_sweep(path: str | Path | None, overrides: Sequence[str], axes: Sequence[Axis],
               out: Path, *, lhs: int | None = None, seed: int = 0, samples: int = 0,
-              kind: str = "processes", workers: int | None = None,
+              executor_name: str = "processes", workers: int | None = None,
               scheduler: str | None = None, progress: Callable[[int], None] | None = None,
               started: Callable[[int], None] | None = None) -> SweepResult:
     """Sweep the study at ``path`` with ``overrides`` over ``axes`` into ``out``.
@@ -101,11 +101,11 @@ def run_sweep(path: str | Path | None, overrides: Sequence[str], axes: Sequence[
     seed : int
         The hypercube's seed.
     samples : int
-        0: each point judged nominally; M: by an M-sample campaign of its study.
-    kind, workers, scheduler
+        0: each point flown nominally; M: by an M-sample campaign of its study.
+    executor_name, workers, scheduler
         The executor (:func:`recoilctl.base.executors.executor`).
     progress : callable, optional
-        Called with the number of points each finished task judged.
+        Called with the number of points each finished task flew.
     started : callable, optional
         Called with the number of points to fly once they are checked.
 
@@ -120,33 +120,35 @@ def run_sweep(path: str | Path | None, overrides: Sequence[str], axes: Sequence[
         raise StudyError(f"--samples: must be at least 0 (got {samples})")
     study = load_study(path, tuple(overrides))
     points = grid(axes) if lhs is None else latin_hypercube(axes, lhs, seed=seed)
-    invalid = sweep.screen(path, overrides, points)
+    invalid = sweep_points.screen(path, overrides, points)
     if len(invalid) == len(points):
         raise StudyError(_named(axes, invalid[points[0].index]))
     todo = [p for p in points if p.index not in invalid]
     if started:
         started(len(todo))
-    with executor(kind, workers=workers, scheduler=scheduler) as (pool, used):
-        flown = {j.index: j for j in sweep.run(path, overrides, todo, samples=samples,
-                                                pool=pool, workers=used, progress=progress)}
-    judged = [flown.get(p.index) or sweep.Judged(p.index, "invalid", None, {},
-                                                  invalid[p.index]) for p in points]
-    pareto = sweep.front(judged, samples)
-    metrics = sweep.columns(samples)
+    with executor(executor_name, workers=workers, scheduler=scheduler) as (pool, used):
+        by_index = {j.index: j for j in sweep_points.fly_all(
+            path, overrides, todo, samples=samples, pool=pool, workers=used, progress=progress)}
+    flown = [by_index.get(p.index) or sweep_points.FlownPoint(p.index, "invalid", None, {},
+                                                              invalid[p.index])
+             for p in points]
+    pareto = sweep_points.front(flown, samples)
+    metrics = sweep_points.columns(samples)
     rows = [{"index": p.index, "values": p.values, "status": j.status, "design": j.design,
              "metrics": {m: j.metrics.get(m) for m in metrics}, "error": j.error}
-            for p, j in zip(points, judged)]
-    counts = Counter(j.status for j in judged)
+            for p, j in zip(points, flown)]
+    counts = Counter(j.status for j in flown)
     report = {"study": study.source, "out": str(out),
               "mode": "grid" if lhs is None else "lhs", "lhs_seed": None if lhs is None else seed,
               "samples": samples, "campaign_seed": study.campaign.seed if samples else None,
               "distributions": {k: d.describe() for k, d in sorted(
                   campaign.distributions_of(study).items())} if samples else None,
-              "executor": kind, "workers": used,
+              "executor": executor_name, "workers": used,
               "params": [a.describe() for a in axes],
-              "objectives": list(sweep.objective_columns(samples)), "columns": list(metrics),
+              "objectives": list(sweep_points.objective_columns(samples)),
+              "columns": list(metrics),
               "points": rows, "pareto": pareto,
-              "counts": {s: counts.get(s, 0) for s in sweep.STATUSES},
+              "counts": {s: counts.get(s, 0) for s in sweep_points.STATUSES},
               "seconds": time.perf_counter() - begin}
     keys = [a.key for a in axes]
     on_front = set(pareto)
@@ -154,4 +156,4 @@ def run_sweep(path: str | Path | None, overrides: Sequence[str], axes: Sequence[
     write_atomic(out / TABLE, _csv(rows, keys, metrics))
     write_atomic(out / FRONT, _csv([r for r in rows if r["index"] in on_front], keys, metrics))
     write_atomic(out / REPORT, json.dumps(report, indent=1, allow_nan=False))
-    return SweepResult(points=points, judged=judged, report=report)
+    return SweepResult(points=points, flown=flown, report=report)

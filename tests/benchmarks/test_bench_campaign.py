@@ -8,7 +8,7 @@ import json
 import pytest
 
 from recoilctl.benchmarks import bench_campaign
-from recoilctl.study.study_file import load_study
+from recoilctl.study import load_study
 
 
 @pytest.fixture(scope="module")

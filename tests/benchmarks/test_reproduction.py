@@ -9,7 +9,7 @@ import numpy as np
 
 from recoilctl.benchmarks.reproduce import REPRODUCE_COMMAND, reproduction_page
 from recoilctl.benchmarks.reproduction import FIG314_PRINTED, fig314
-from recoilctl.study.study_file import load_study
+from recoilctl.study import load_study
 
 ROOT = Path(__file__).resolve().parents[2]
 PAGE = ROOT / "benchmarks" / "REPRODUCTION.md"

@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from recoilctl.campaign import monte_carlo as campaign
+from recoilctl import campaign
 from recoilctl.cli.command_line import main
 from recoilctl.study.distributions import Distribution, DistributionError, draw, parse
 from recoilctl.base.executors import executor
 from recoilctl.study.spreads import default_spreads
-from recoilctl.study.study_file import StudyError, load_study
+from recoilctl.study import StudyError, load_study
 
 SHORT = ("scenario.t_end=1.0", "scenario.shots=[0.5]")
 
@@ -69,13 +69,14 @@ def test_the_span_a_design_plans_against_holds_what_is_drawn():
 
 def test_a_campaigns_designs_plan_the_trigger_latency_it_draws():
     study = load_study(None, SHORT)
-    scenario = campaign._scenario(study, *_plant(study))
+    scenario = campaign.campaign_scenario(study, *_plant(study))
     # the default latency is uniform on 0 .. 2 ms: shots as commanded, a 2 ms planned jitter
-    timing = campaign.planned_timing(study, scenario)
+    timing = campaign.planned_timing(scenario, campaign.distributions_of(study))
     assert timing.due == (0.5,) and timing.jitter == pytest.approx(0.002)
     fixed = load_study(None, (*SHORT, "scenario.trigger_latency=0.001",
                               "scenario.trigger_jitter=0.0005", "campaign.defaults=false"))
-    timing = campaign.planned_timing(fixed, campaign._scenario(fixed, *_plant(fixed)))
+    timing = campaign.planned_timing(campaign.campaign_scenario(fixed, *_plant(fixed)),
+                                     campaign.distributions_of(fixed))
     assert timing.due == pytest.approx((0.501,)) and timing.jitter == pytest.approx(0.0005)
 
 

@@ -19,8 +19,7 @@ def run(capsys, *argv):
 
 
 def test_entry_point_prints_json_for_the_default_study():
-    proc = subprocess.run([sys.executable, "-m", "recoilctl.cli.command_line", "linearize",
-                           "--json"],
+    proc = subprocess.run([sys.executable, "-m", "recoilctl.cli", "linearize", "--json"],
                           capture_output=True, text=True, timeout=300, check=True)
     doc = json.loads(proc.stdout)
     assert doc["plant"] == "planar3dof"

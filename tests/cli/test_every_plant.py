@@ -13,7 +13,7 @@ from recoilctl.job import pipeline
 from recoilctl.study.build import build_plant
 from recoilctl.cli.command_line import main
 from recoilctl.ocp.plants.trim import operating_point
-from recoilctl.study.study_file import load_study
+from recoilctl.study import load_study
 
 PLANTS = ("planar6dof", "quad3d", "rig2d")
 PID_GAINS = {plant: "controller.gains={kp_theta=2.1, kd_theta=0.42, kp_x=0.48, kd_x=0.51"

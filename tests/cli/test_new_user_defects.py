@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from recoilctl.cli.command_line import main
-from recoilctl.study.study_file import DEFAULT_RATE_HZ, StudyError, load_study
+from recoilctl.study import DEFAULT_RATE_HZ, StudyError, load_study
 
 
 def run(capsys, *argv):

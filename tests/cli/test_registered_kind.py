@@ -19,7 +19,7 @@ from recoilctl.design.laws.lqr_kind import rebuild_state_feedback
 from recoilctl.design.laws.lqr import default_weights, lqr, state_feedback
 from recoilctl.linearize import linearize
 from recoilctl.ocp.plants.trim import operating_point
-from recoilctl.study.study_file import StudyError, load_study
+from recoilctl.study import StudyError, load_study
 
 NAME = "lqr-stiff"
 

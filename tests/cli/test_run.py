@@ -1,11 +1,13 @@
-"""The main job: one reduced run of the default study (``--quick``, to stay within CI time) and
-the records, exports and report it leaves behind. The job is called through its own module
-(:mod:`recoilctl.job.pipeline`, :mod:`recoilctl.job.run_folder`), no CLI internals."""
+"""The main job: one reduced run of the default study (``--quick``, to stay within CI time; the
+one the suite shares, ``tests/conftest.py``) and the records, exports and report it leaves
+behind. The job is called through its own module (:mod:`recoilctl.job.pipeline`,
+:mod:`recoilctl.job.run_folder`), no CLI internals."""
 
 from __future__ import annotations
 
 import json
 import re
+import shutil
 
 import numpy as np
 import pytest
@@ -15,9 +17,8 @@ from recoilctl.job import pipeline
 from recoilctl.study.build import build_judging, build_plant, design_candidates
 from recoilctl.design.export import read_csv, read_json, read_toml, rebuild
 from recoilctl.ocp.plants.trim import operating_point
-from recoilctl.job.run_folder import write_run
 from recoilctl.report import comparison_rows
-from recoilctl.study.study_file import load_study, study_as_dict
+from recoilctl.study import load_study, study_as_dict
 from recoilctl.validate.run import validate_designs
 
 FILES = ("results.json", "metrics.json", "study.json", "versions.json", "report.html",
@@ -25,11 +26,17 @@ FILES = ("results.json", "metrics.json", "study.json", "versions.json", "report.
 
 
 @pytest.fixture(scope="module")
-def default_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("run") / "default"
-    result = pipeline.run(load_study(), quick=True)
-    write_run(result, out)
-    return out, result.results(), 1 if result.failed else 0
+def default_run(quick_run):
+    """The shared quick run (``tests/conftest.py``): its folder, results and exit status."""
+    result = quick_run.result
+    return quick_run.folder, result.results(), 1 if result.failed else 0
+
+
+@pytest.fixture
+def own_run(default_run, tmp_path):
+    """A copy of the shared run's folder, for a test that changes it."""
+    out, results, status = default_run
+    return shutil.copytree(out, tmp_path / "run"), results, status
 
 
 def test_the_default_run_writes_every_record(default_run):
@@ -87,9 +94,8 @@ def test_exported_gain_tables_round_trip(default_run, design):
     assert "static const" in header
 
 
-def test_report_is_rebuilt_from_saved_results_without_simulating(default_run, monkeypatch,
-                                                                  capsys):
-    out, _, _ = default_run
+def test_report_is_rebuilt_from_saved_results_without_simulating(own_run, monkeypatch, capsys):
+    out, _, _ = own_run
     before = (out / "report.md").read_text()
     (out / "report.md").unlink()
 

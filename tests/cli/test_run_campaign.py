@@ -8,12 +8,13 @@ import json
 import numpy as np
 import pytest
 
-from recoilctl.campaign import monte_carlo as campaign, robustness
+from recoilctl import campaign
+from recoilctl.campaign import robustness
 from recoilctl.cli.command_line import main
 from recoilctl.report.blocks import Figure, Table
 from recoilctl.report.robustness_section import robustness_blocks
 from recoilctl.report.robustness_figures import robustness_figure
-from recoilctl.study.study_file import load_study
+from recoilctl.study import load_study
 from recoilctl.validate.requirements import sample_check
 
 SHORT = ("scenario.t_end=1.5", "scenario.shots=[0.5]")
@@ -52,11 +53,12 @@ def test_meeting_the_tolerances_needs_a_held_design_a_recovery_an_exit_on_aim_an
     def meets(metrics):
         return sample_check(study.requirements, metrics).meets
 
-    good = {"status": "ok", "recovered": True, "exit_error_deg": 0.04,
+    good = {"status": "ok", "settled": True, "exit_error_deg": 0.04,
             "peak_station_excursion_m": 0.29, "max_tilt_deg": 19.0}
     assert meets(good)
     assert not meets({**good, "exit_error_deg": 0.06})
-    assert not meets({**good, "recovered": False})
+    assert not meets({**good, "settled": False})
+    assert not meets({k: v for k, v in good.items() if k != "settled"})
     assert not meets({**good, "status": "diverged"})
     assert not meets({**good, "exit_error_deg": None})
     assert not meets({**good, "peak_station_excursion_m": 0.31})
@@ -76,7 +78,7 @@ def test_the_robustness_section_shows_the_verdict_the_distributions_and_the_wors
     fig = robustness_figure(results)
     axes = fig.axes[:4]
     assert [a.get_xlabel() for a in axes] == ["exit error [deg]", "peak deviation [deg]",
-                                              "station excursion [m]", "recovery [s]"]
+                                              "position excursion [m]", "recovery [s]"]
     peak = {line.get_label(): line for line in axes[1].get_lines()}
     assert set(peak) == set(tables)
     # Each curve is the empirical CDF of that design's flown values: it steps at the sorted

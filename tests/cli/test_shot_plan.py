@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from scipy.stats import norm
 
-from recoilctl.campaign import monte_carlo as campaign
+from recoilctl import campaign
 from recoilctl.job.autopilot_verbs import study_design
 from recoilctl.study.build import build_plant, build_scenario, design_spec, export_params
 from recoilctl.cli.command_line import main
@@ -19,7 +19,7 @@ from recoilctl.design.export import c_identifier, export_all
 from recoilctl.study.distributions import PLANNED_MASS
 from recoilctl.ocp.plants.trim import operating_point
 from recoilctl.job.pipeline import recorded_plan
-from recoilctl.study.study_file import load_study
+from recoilctl.study import load_study
 from recoilctl.validate.shot_plan import ShotPlan, shot_plan
 
 SETTINGS = ("controller.kind=lqr", "scenario.trigger_latency=0.003",
@@ -141,8 +141,23 @@ def test_a_campaign_plans_the_least_latency_and_the_rest_as_jitter():
 def test_planned_timing_is_the_campaigns_spread_of_the_scenarios_plan(spreads, latency,
                                                                         jitter):
     study, _, _, scenario = _built((*TWO_SHOTS, "campaign.defaults=false", *spreads))
-    timing = campaign.planned_timing(study, scenario)
+    timing = campaign.planned_timing(scenario, campaign.distributions_of(study))
     assert timing.commanded == (0.5, 0.9)
     assert timing.latency == pytest.approx(latency, abs=1e-15)
     assert timing.jitter == pytest.approx(jitter, abs=1e-15)
     assert timing.due == pytest.approx((0.5 + latency, 0.9 + latency), abs=1e-15)
+
+
+def test_build_controller_keeps_its_timing_keyword():
+    """``rc.build_controller(..., timing=(due shots, jitter))``, the package root's keyword,
+    builds the design its shot plan builds."""
+    import recoilctl as rc
+    from recoilctl.validate.shot_plan import ShotPlan
+    study = rc.load_study(overrides=("controller.kind=mpc",))
+    model = rc.build_plant(study)
+    op = rc.operating_point(model)
+    by_timing = rc.build_controller(study, model, op, timing=((0.503,), 0.001))
+    by_plan = rc.build_controller(study, model, op, plan=ShotPlan((0.5,), 0.003, 0.001))
+    assert by_timing.gain_table().as_dict() == by_plan.gain_table().as_dict()
+    assert by_timing.gain_table().as_dict() != rc.build_controller(
+        study, model, op, timing=((0.503,), 0.0)).gain_table().as_dict()

@@ -96,12 +96,12 @@ def test_the_user_errors_are_the_stages_bad_input_errors():
     from recoilctl.design.codegen import CodegenError
     from recoilctl.design.controller import ControllerError
     from recoilctl.design.stability import UnstableError
-    from recoilctl.design.analogy.tuning import TuningError
+    from recoilctl.design.analogy.tuning_error import TuningError
     from recoilctl.base.executors import ExecutorError
     from recoilctl.ocp.plants.params import ParameterError
     from recoilctl.ocp.recoil.pulse import RecoilError
     from recoilctl.ocp.plants.trim import TrimError
-    from recoilctl.study.study_file import StudyError
+    from recoilctl.study import StudyError
 
     assert set(cli._user_errors()) == {StudyError, ParameterError, TrimError, ControllerError,
                                        RecoilError, UnstableError, TuningError, CodegenError,

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from recoilctl.ocp.plants.planar3dof import Planar3DofParams
-from recoilctl.study.study_file import StudyError, load_study
+from recoilctl.study import StudyError, load_study
 
 
 def test_default_study_restates_the_documented_plant_defaults():

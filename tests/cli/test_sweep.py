@@ -12,13 +12,13 @@ import re
 import numpy as np
 import pytest
 
-from recoilctl.campaign import monte_carlo as campaign
+from recoilctl import campaign
 from recoilctl.study.build import build_plant
 from recoilctl.cli.command_line import main
 from recoilctl.design.rebuild import rebuild
 from recoilctl.sweep.pareto import pareto_front
-from recoilctl.study.study_file import StudyError, load_study
-from recoilctl.sweep.points import judge_point
+from recoilctl.study import StudyError, load_study
+from recoilctl.sweep.points import fly_point
 from recoilctl.sweep.space import Point, latin_hypercube, parse_range, parse_values
 from recoilctl.job.verbs import simulate_report
 
@@ -85,7 +85,7 @@ def test_a_campaign_point_reports_the_campaigns_own_quantiles(monkeypatch):
     monkeypatch.setattr(campaign, "plan", lambda study, designs: None)
     monkeypatch.setattr(campaign, "run_task", lambda plan, name, samples: records[
         samples[0]:samples[-1] + 1])
-    point = judge_point(None, SHORT, Point(index=0, values={}), samples=30)
+    point = fly_point(None, SHORT, Point(index=0, values={}), samples=30)
     expected = campaign.summary(records, designs=["study-pid"])["study-pid"]["summary"]
     for metric in campaign.METRICS:
         for key in ("p50", "p95"):

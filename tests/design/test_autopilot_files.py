@@ -14,13 +14,14 @@ from recoilctl.design.autopilot.parameter_files import export_design, import_par
 from recoilctl.study.build import build_plant
 from recoilctl.cli.command_line import main
 from recoilctl.design.autopilot.ranges import INT32, REAL32, ParameterRangeError, parameter_range
-from recoilctl.design.autopilot.cascade import CascadeSettings, cascade
+from recoilctl.design.autopilot.cascade import cascade
+from recoilctl.design.autopilot.cascade_settings import CascadeSettings
 from recoilctl.design.autopilot.ardupilot_params import from_ardupilot
 from recoilctl.design.autopilot.px4_params import from_qgc
 from recoilctl.design.gains import ExportError
 from recoilctl.linearize import linearize
 from recoilctl.ocp.plants.trim import operating_point
-from recoilctl.study.study_file import load_study
+from recoilctl.study import load_study
 
 QUAD = "tests/cli/studies/quad3d_pd.toml"
 HAND_WRITTEN = (

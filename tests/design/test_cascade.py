@@ -12,7 +12,8 @@ import pytest
 
 from recoilctl.study.build import build_controller, build_plant, design_candidates, kick
 from recoilctl.design.autopilot.allocation import airframe, px4_normalised_mix, wrench_matrix
-from recoilctl.design.autopilot.cascade import CascadeSettings, cascade
+from recoilctl.design.autopilot.cascade import cascade
+from recoilctl.design.autopilot.cascade_settings import CascadeSettings
 from recoilctl.design.autopilot.mapping import AxisLaw, TorqueAttitude, to_cascade, torque_attitude
 from recoilctl.design.kind import CandidateBase
 from recoilctl.design.autopilot import cascade_ff_kind as cascade_ff
@@ -20,7 +21,7 @@ from recoilctl.design.laws.pid import planar_pid
 from recoilctl.design.stability import require_stable
 from recoilctl.linearize import linearize
 from recoilctl.ocp.plants.trim import operating_point
-from recoilctl.study.study_file import load_study
+from recoilctl.study import load_study
 
 QUAD = "tests/cli/studies/quad3d_pd.toml"
 

@@ -1,8 +1,7 @@
-"""cascade-ff through the main job (``run --quick`` with only the designs it needs): it keeps
-the recoil feed-forward's benefit over the plain cascade it plays on, the run folder holds both
-designs as PX4 and ArduPilot files that validate, the profile as CSV and C, and the report
-says how much of the benefit is kept. (The comparison with the MPC itself is in the report of a
-full run, not here: the MPC's designs would double this test's time.)"""
+"""cascade-ff through the main job (the suite's shared ``run --quick`` of the default study,
+``tests/conftest.py``): it keeps the recoil feed-forward's benefit over the plain cascade it
+plays on, the run folder holds both designs as PX4 and ArduPilot files that validate, the
+profile as CSV and C, and the report says how much of the benefit is kept."""
 
 from __future__ import annotations
 
@@ -12,20 +11,17 @@ import numpy as np
 import pytest
 
 from recoilctl.study.build import build_plant
-from recoilctl.cli.command_line import main
 from recoilctl.design.autopilot.ranges import check_ranges
 from recoilctl.design.export import read_json, rebuild
 from recoilctl.design.autopilot.ardupilot_params import from_ardupilot
 from recoilctl.design.autopilot.px4_params import from_qgc
-from recoilctl.study.study_file import load_study
+from recoilctl.study import load_study
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("run") / "run"
-    status = main(["run", "--quick", "--designs", "cascade,cascade-ff", "--out", str(out),
-                   "--quiet"])
-    return status, out
+def run(quick_run):
+    """The shared quick run's exit status (as ``recoilctl run`` gives it) and folder."""
+    return 1 if quick_run.result.failed else 0, quick_run.folder
 
 
 def test_cascade_ff_keeps_the_feed_forward_benefit(run):
@@ -43,8 +39,8 @@ def test_run_folder_has_loadable_autopilot_files(run):
     _, out = run
     folder = out / "autopilot"
     index = json.loads((folder / "index.json").read_text())
-    assert set(index) == {"cascade", "cascade-ff"}
-    for name in index:
+    assert set(index) == set(json.loads((out / "metrics.json").read_text())["designs"])
+    for name in ("cascade", "cascade-ff"):
         px4 = from_qgc((folder / f"{name}.px4.params").read_text())
         ardu = (folder / f"{name}.ardupilot.param").read_text()
         check_ranges(px4.values, "px4")

@@ -21,7 +21,7 @@ from recoilctl.design.laws.place_kind import damped_poles
 from recoilctl.design.mpc.mpc_design import mpc
 from recoilctl.design.laws.place import place
 from recoilctl.ocp.plants.trim import operating_point
-from recoilctl.study.study_file import load_study
+from recoilctl.study import load_study
 from recoilctl.validate.evaluate import evaluate
 
 SHORT = ("scenario.t_end=0.65",)

@@ -11,7 +11,7 @@ from recoilctl.study.build import build_judging, build_plant, design_candidates,
 from recoilctl.design.codegen import CompiledController, ShadowedController, generate_code
 from recoilctl.ocp.plants.trim import operating_point
 from recoilctl.job.pipeline import run_scenarios
-from recoilctl.study.study_file import load_study
+from recoilctl.study import load_study
 from recoilctl.validate.evaluate import evaluate
 
 

@@ -24,7 +24,7 @@ from recoilctl.design.export import (ExportError, export_all, from_csv, from_jso
 from recoilctl.design.gains import Gain, GainTable
 from recoilctl.ocp.plants.trim import operating_point
 from recoilctl.study.build import build_controller, build_plant
-from recoilctl.study.study_file import load_study
+from recoilctl.study import load_study
 
 STUDIES = Path(__file__).resolve().parents[1] / "cli" / "studies"
 OVERRIDES = {
@@ -116,7 +116,7 @@ def test_rebuild_checks_the_operating_point(designs):
     with pytest.raises(ExportError, match="is for 'planar3dof', not quad3d"):
         rebuild(table, quad, quad_op)
     with pytest.raises(ExportError, match="analytic launcher pulse"):
-        rebuild(dataclasses.replace(table, design="mpc"), model)
+        rebuild(dataclasses.replace(table, kind="mpc"), model)
 
 
 @pytest.mark.parametrize("kind", ["lqr", "place"])
@@ -213,7 +213,7 @@ def test_prefixed_headers_of_two_designs_share_a_translation_unit(designs, tmp_p
 
 
 def test_header_names_are_sanitised_and_collisions_rejected(tmp_path):
-    odd = GainTable(design="custom", rate_hz=100.0, operating_point={},
+    odd = GainTable(kind="custom", rate_hz=100.0, operating_point={},
                     gains=(Gain("k p-θ", 1.5, "1", "a"), Gain("2x", 2.5, "1", "b"),
                            Gain("int", 3.5, "1", "c"), Gain("M[a b,c]", 4.5, "1", "d")),
                     extra={"limit": math.inf, "bad */ comment": "x /* y */*/",
@@ -223,7 +223,7 @@ def test_header_names_are_sanitised_and_collisions_rejected(tmp_path):
                           "(double)k_p__, (double)g_2x, (double)int_, (double)M[0][0], "
                           "(double)limit, count, M_ROWS);")
     assert out == ["1.5", "2.5", "3.5", "4.5", "inf", "7", "1"]
-    clash = GainTable(design="custom", rate_hz=1.0, operating_point={},
+    clash = GainTable(kind="custom", rate_hz=1.0, operating_point={},
                       gains=(Gain("k-p", 1.0, "1", "a"), Gain("k_p", 2.0, "1", "b")))
     with pytest.raises(ExportError, match="both named k_p"):
         to_header(clash, study_params={})
@@ -277,7 +277,7 @@ scalars = (st.none() | st.booleans() | st.integers(-2 ** 62, 2 ** 62)
            | st.floats(allow_nan=False) | st.text(max_size=8))
 plain_data = st.recursive(scalars, lambda inner: st.lists(inner, max_size=4)
                           | st.dictionaries(plain_keys, inner, max_size=4), max_leaves=12)
-SMALL = GainTable(design="pid", rate_hz=250.0, gains=(Gain("kp_theta", 0.1, "N*m/rad", "e"),),
+SMALL = GainTable(kind="pid", rate_hz=250.0, gains=(Gain("kp_theta", 0.1, "N*m/rad", "e"),),
                   operating_point={"model": "m", "x": {}, "u": {}, "residual": 0.0})
 
 

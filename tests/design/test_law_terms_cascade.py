@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from recoilctl.design.autopilot.cascade import CascadeSettings, cascade
+from recoilctl.design.autopilot.cascade import cascade
+from recoilctl.design.autopilot.cascade_settings import CascadeSettings
 from recoilctl.ocp.plants import planar3dof, quad3d
 from recoilctl.ocp.plants.trim import operating_point
 

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from recoilctl.design.autopilot.cascade import CascadeSettings, FeedForward, cascade
+from recoilctl.design.autopilot.cascade import FeedForward, cascade
+from recoilctl.design.autopilot.cascade_settings import CascadeSettings
 from recoilctl.design.autopilot.feedforward import (feedforward_profile, nominal_manoeuvre, played,
                                                     profile_csv)
 from recoilctl.design.laws.lqr import default_weights, lqr

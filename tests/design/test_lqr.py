@@ -25,7 +25,7 @@ from recoilctl.ocp.recoil.pulse import pulse
 from recoilctl.ocp.plants.signals import Signal
 from recoilctl.ocp.plants.trim import operating_point
 from recoilctl.study.build import build_controller, build_judging, build_plant, build_scenario
-from recoilctl.study.study_file import load_study
+from recoilctl.study import load_study
 from recoilctl.validate.evaluate import evaluate
 from recoilctl.validate.scenario import Scenario
 from recoilctl.validate.simulate import simulate
@@ -200,7 +200,7 @@ def test_gain_table_names_units_and_json_extra():
     table = lqr(PLANAR, PLANAR_OP, Q=q, R=R_BRYSON, rate_hz=RATE_HZ,
                 integral=("x",)).gain_table()
     units = {g.name: g.unit for g in table.gains}
-    assert len(table.gains) == 2 * 9 and table.design == "lqr" and table.rate_hz == RATE_HZ
+    assert len(table.gains) == 2 * 9 and table.kind == "lqr" and table.rate_hz == RATE_HZ
     assert units["K[F1,theta]"] == "N/rad" and units["K[F2,theta_dot]"] == "N/(rad/s)"
     assert units["K[F1,x]"] == "N/m" and units["K[F1,F2_act]"] == "N/N"
     assert units["K[F2,int_x]"] == "N/(m*s)"

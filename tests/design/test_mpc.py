@@ -248,7 +248,7 @@ def test_box_qp_from_a_cold_start_agrees_with_cvxpy(seed):
 def test_gain_table_is_plain_data():
     ctrl = preview(horizon=30)
     table = ctrl.gain_table()
-    assert table.design == "mpc" and ctrl.kind == "mpc"
+    assert table.kind == "mpc" and ctrl.kind == "mpc"
     extra = json.loads(json.dumps(table.as_dict()))["extra"]
     assert extra["horizon"] == 30 and extra["shots_s"] == [SHOT]
     assert np.asarray(extra["Ad"]).shape == (PLANAR.nx, PLANAR.nx)

@@ -16,7 +16,7 @@ from recoilctl.ocp.plants import quad3d
 from recoilctl.ocp.recoil.mount import recoil_input
 from recoilctl.design.mpc.qp import condense, prediction
 from recoilctl.ocp.plants.trim import operating_point
-from recoilctl.study.study_file import load_study
+from recoilctl.study import load_study
 
 RATE_HZ = 250.0
 SHOT_S = 0.5

@@ -193,7 +193,7 @@ def test_saturation_clips_to_the_rotor_limits():
 
 def test_gain_table_names_units_and_setpoint():
     table = pd(gains=dict(kp=KP, kd=KD, kd_z=0.5)).gain_table()
-    assert table.design == "pd" and table.rate_hz == RATE_HZ
+    assert table.kind == "pd" and table.rate_hz == RATE_HZ
     assert [(g.name, g.unit) for g in table.gains] == [
         ("kp", "1/s^2"), ("kd", "1/s"), ("kp_z", "1/s^2"), ("kd_z", "1/s")]
     assert table.values() == dict(kp=KP, kd=KD, kp_z=0.0, kd_z=0.5)

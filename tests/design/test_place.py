@@ -83,7 +83,7 @@ def test_sensitivity_measures_are_reported():
         clustered = place(PLANAR, PLANAR_OP, poles=[-3.0, -3.01, -3.02, -3.03, -3.04, -3.05,
                                                     -40.0, -45.0], rate_hz=RATE_HZ)
     table = ctrl.gain_table()
-    assert table.design == "place" and ctrl.kind == "place"
+    assert table.kind == "place" and ctrl.kind == "place"
     np.testing.assert_allclose(table.extra["gain_norm"], np.linalg.norm(ctrl.K, 2), rtol=1e-12)
     assert table.extra["eigenvector_condition"] >= 1.0 and table.extra["pole_error"] < 1e-8
     assert table.extra["robustness_converged"] is True and table.extra["notes"] == []

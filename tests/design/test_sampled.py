@@ -9,7 +9,7 @@ import pytest
 
 from recoilctl.study.build import build_controller, build_plant
 from recoilctl.ocp.plants.trim import operating_point
-from recoilctl.study.study_file import load_study
+from recoilctl.study import load_study
 
 CASES = {
     "pid": ("controller.saturate=true", "controller.anti_windup=true",

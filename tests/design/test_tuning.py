@@ -1,4 +1,4 @@
-"""Thesis §3.2 tuning: the vectorised sweep against per-point reference code and closed forms."""
+"""Thesis §3.2 tuning: the vectorised gain grid against per-point reference code and closed forms."""
 
 import json
 
@@ -6,8 +6,15 @@ import numpy as np
 import pytest
 
 from recoilctl.design.laws.pid import planar_pid
-from recoilctl.design.analogy.grid import channel_modes, closed_loop_basis, impulse_responses, sweep
-from recoilctl.design.analogy.tuning import TuningError, confirm, fit_relationship, pick_gains, tune
+from recoilctl.design.analogy.analogy_fits import channel_modes
+from recoilctl.design.analogy.gain_basis import closed_loop_basis
+from recoilctl.design.analogy.gain_choice import pick_gains
+from recoilctl.design.analogy.gain_relationship import fit_relationship
+from recoilctl.design.analogy.grid import fit_grid
+from recoilctl.design.analogy.impulse_records import impulse_responses
+from recoilctl.design.analogy.linear_confirmation import confirm
+from recoilctl.design.analogy.tuning import tune
+from recoilctl.design.analogy.tuning_error import TuningError
 from recoilctl.linearize import dominant_pair, fit_log_decrement, impulse, linearize
 from recoilctl.linearize.transfer import transfer_matrix
 from recoilctl.ocp.plants import planar3dof as P
@@ -28,7 +35,7 @@ def _plant(**params):
 def study():
     """The default study's plant and gains, x loop closed (motor lag 20 ms)."""
     model, op = _plant()
-    return model, op, sweep(model, op, base_gains=STUDY_GAINS, kp_values=KP, kd_values=KD)
+    return model, op, fit_grid(model, op, base_gains=STUDY_GAINS, kp_values=KP, kd_values=KD)
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +43,7 @@ def ideal():
     """Ideal motors, theta gains only: the torque channel is exactly 1/(I s^2 + kd s + kp)."""
     model, op = _plant(tau_motor=0.0)
     kp, kd = np.array([-1.0, 0.0, 0.3, 2.0, 7.5]), np.array([-0.2, 0.0, 0.05, 0.4, 1.2])
-    return model, op, sweep(model, op, base_gains={}, kp_values=kp, kd_values=kd)
+    return model, op, fit_grid(model, op, base_gains={}, kp_values=kp, kd_values=kd)
 
 
 def _entry(model, op, gains, channel=("tau", "theta")):
@@ -96,7 +103,7 @@ def test_thesis_route_agrees_with_exact_where_one_pair_dominates():
     """Where the dominant pair's own response is within 5 % of the channel's, the log
     decrement finds its zeta and wd to 1 % (measured: 2e-4) and k_eq to 5 %."""
     model, op = _plant()
-    sw = sweep(model, op, base_gains=HEIGHT_ONLY, kp_values=KP, kd_values=KD)
+    sw = fit_grid(model, op, base_gains=HEIGHT_ONLY, kp_values=KP, kd_values=KD)
     one_pair = sw.exact.valid & sw.thesis.valid & (sw.exact.fit_error < 0.05)
     assert one_pair.sum() >= 20
     for q, rtol in (("zeta", 0.01), ("wd", 0.01), ("k_eq", 0.05)):
@@ -159,7 +166,7 @@ def test_unstable_points_are_flagged_and_left_out(ideal):
 
 def test_pick_gains_critical_damping_on_the_linear_model():
     model, op = _plant(tau_motor=0.005)
-    sw = sweep(model, op, base_gains=HEIGHT_ONLY, kp_values=KP, kd_values=KD)
+    sw = fit_grid(model, op, base_gains=HEIGHT_ONLY, kp_values=KP, kd_values=KD)
     rel = fit_relationship(sw)
     assert rel.k_eq.residual < 0.05 and rel.c_eq.residual < 0.05
     choice = pick_gains(rel, zeta=1.0, wn=10.0)
@@ -174,7 +181,7 @@ def test_default_rule_is_the_motor_bandwidth_and_x_loop_breaks_the_analogy(study
     rel = fit_relationship(sw)
     with pytest.raises(TuningError, match="affine law does not describe"):
         pick_gains(rel)
-    inner = sweep(model, op, base_gains=HEIGHT_ONLY, kp_values=KP, kd_values=KD)
+    inner = fit_grid(model, op, base_gains=HEIGHT_ONLY, kp_values=KP, kd_values=KD)
     choice = pick_gains(fit_relationship(inner))
     assert choice.wn == pytest.approx(0.25 / model.params.tau_motor)
     assert "bandwidth" in choice.rule

@@ -13,7 +13,7 @@ from recoilctl.ocp.plants import planar3dof
 from recoilctl.ocp.plants.trim import operating_point
 
 P = planar3dof.Planar3DofParams()
-# The built-in default study's PD gains (recoilctl/study/study_file.py), plus integrators on
+# The built-in default study's PD gains (recoilctl/study/default_study.py), plus integrators on
 # theta and y.
 GAINS = {"kp_theta": 2.1, "kd_theta": 0.42, "kp_x": 0.48, "kd_x": 0.51, "kp_y": 19.6,
          "kd_y": 10.5, "ki_theta": 0.3, "ki_y": 2.0}

@@ -10,7 +10,7 @@ import pytest
 
 from recoilctl.study.build import build_controller, build_plant, build_scenario
 from recoilctl.ocp.plants.trim import operating_point
-from recoilctl.study.study_file import load_study
+from recoilctl.study import load_study
 from recoilctl.validate.batch import BatchError, World, simulate_batch, world_model
 from recoilctl.validate.evaluate import judge
 from recoilctl.validate.simulate import simulate

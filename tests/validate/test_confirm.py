@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from recoilctl.design.analogy.tuning import confirm
+from recoilctl.design.analogy.linear_confirmation import confirm
 from recoilctl.ocp.plants import planar3dof as P
 from recoilctl.ocp.recoil.launcher import preset
 from recoilctl.ocp.recoil.mount import recoil_input

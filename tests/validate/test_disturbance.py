@@ -11,7 +11,7 @@ import pytest
 from recoilctl.study.build import build_controller, build_plant, build_scenario
 from recoilctl.ocp.recoil.pulse import pulse, pulse_from_samples
 from recoilctl.ocp.plants.trim import operating_point
-from recoilctl.study.study_file import load_study
+from recoilctl.study import load_study
 from recoilctl.validate.batch import World, simulate_batch
 from recoilctl.validate.disturbance import recoil
 from recoilctl.validate.scenario import ShotEvent

@@ -1,260 +1,31 @@
-"""Study files: one TOML file describing plant, launcher, controller and scenario.
+"""Parsing a study: TOML data validated section by section into a :class:`Study`.
 
-``load_study(path, overrides)`` reads and validates a study and returns an immutable
-:class:`Study`; without a path it returns the built-in default study :data:`DEFAULT_STUDY`.
-Every rejection is a :class:`StudyError` whose message starts with the dotted key path.
+:func:`parse_study` checks every section's keys and values against the schema
+(:mod:`recoilctl.study.schema`), the plant catalogue and the design kinds' registry, fills in
+the defaults and raises a :class:`~recoilctl.study.schema.StudyError` naming the dotted key
+path of the first value it rejects.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
-from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Mapping
-
+from typing import Any
 
 from recoilctl.design import registry
 from recoilctl.design.kind import OptionError
-from recoilctl.study.distributions import Distribution, DistributionError, parse
-from recoilctl.ocp.recoil.launcher import preset as launcher_preset
-from recoilctl.ocp.plants.params import ParameterError, validate
 from recoilctl.ocp.plants.catalog import PLANTS
+from recoilctl.ocp.plants.params import ParameterError, validate
+from recoilctl.ocp.recoil.launcher import preset as launcher_preset
 from recoilctl.ocp.recoil.pulse import Pulse, RecoilError, pulse, pulse_from_table
+from recoilctl.study.distributions import DistributionError, parse
+from recoilctl.study.schema import (CONTROLLER_KEYS, DEFAULT_RATE_HZ, PULSE_SHAPES,
+                                    SCENARIO_KEYS, CampaignSpec, ControllerSpec, LauncherSpec,
+                                    PlantSpec, ScenarioSpec, Study, StudyError, TuningSpec)
 from recoilctl.validate.requirements import NAMES as REQUIREMENTS
 from recoilctl.validate.requirements import Requirements
-
-DEFAULT_STUDY = """\
-# Built-in default study: an iris-class quadcopter carrying the thesis's .32 pistol 5 cm below
-# its centre of mass, in the pitch plane, with first-order motor lag.
-[plant]
-model = "planar3dof"
-
-[plant.params]
-m = 2.18          # kg: PX4 SITL iris airframe 1.5 kg + 0.68 kg pistol (thesis Fig. 2.7)
-I = 0.0331        # kg m^2: iris Iyy 0.029125 + pistol 0.05 m below the combined COM,
-                  # airframe COM shift 0.0227 m, pistol's own 0.68*0.163^2/12
-L1 = 0.13         # m: iris rotor x-offset (rear pair)
-L2 = 0.13         # m: iris rotor x-offset (front pair)
-g = 9.81          # m/s^2: thesis value
-tau_motor = 0.02  # s: between the iris motor time constants 12.5 ms (up) and 25 ms (down)
-f_max = 14.14     # N: two iris rotors, 2 x 5.84e-6 N/(rad/s)^2 x (1100 rad/s)^2
-
-[launcher]
-preset = "thesis-32acp"  # ~1.3 N s over the thesis's 0.593 ms barrel time
-offset = 0.05            # m: barrel axis below the centre of mass (the thesis's Q)
-
-[controller]
-kind = "pid"
-rate_hz = 250.0
-# PD on theta (inner loop ~8 rad/s), PD on x (~1.5 rad/s) and on y (~3 rad/s), all zeta ~0.8
-[controller.gains]
-kp_theta = 2.1
-kd_theta = 0.42
-kp_x = 0.48
-kd_x = 0.51
-kp_y = 19.6
-kd_y = 10.5
-
-[scenario]
-t_end = 3.0
-output_dt = 0.001
-shots = [0.5]
-"""
-
-DEFAULT_RATE_HZ = 250.0
-"""Controller sample rate [Hz] when ``[controller]`` gives none: a common attitude-loop rate of
-multirotor flight controllers, and the rate every design of the default study runs at."""
-CONTROLLER_KEYS = ("kind", "rate_hz", "gains", "saturate", "anti_windup", "preset")
-"""``[controller]`` keys of every kind; a kind's own settings come from its registry entry."""
-PULSE_SHAPES = ("parabola", "rectangle", "half-sine", "table")
-
-
-class StudyError(ValueError):
-    """A study file is malformed; the message names the key path and the reason."""
-
-
-@dataclass(frozen=True)
-class PlantSpec:
-    """``[plant]``: model name and its validated parameter dataclass."""
-
-    model: str
-    params: Any
-
-
-@dataclass(frozen=True)
-class LauncherSpec:
-    """``[launcher]``: the recoil pulse and the mount geometry.
-
-    Parameters
-    ----------
-    preset : str or None
-        Launcher preset name, when one was used.
-    pulse : Pulse
-        Recoil force–time pulse [N over s].
-    offset : float
-        Planar models: perpendicular barrel offset below the centre of mass [m] (thesis Q).
-    position, direction : tuple of float or None
-        ``quad3d``: barrel position [m] and projectile direction (unit), body frame.
-    dispersion_deg : float
-        The launcher's own angular precision [deg] (preset value, else the thesis's 1.5 deg).
-    """
-
-    preset: str | None
-    pulse: Pulse
-    offset: float = 0.0
-    dispersion_deg: float = 1.5
-    position: tuple[float, float, float] | None = None
-    direction: tuple[float, float, float] | None = None
-
-
-@dataclass(frozen=True)
-class ControllerSpec:
-    """``[controller]``: design kind, sample rate [Hz], gains by name, command limiting.
-
-    ``rate_hz`` defaults to :data:`DEFAULT_RATE_HZ`. ``options`` holds the kind's own settings
-    (:attr:`recoilctl.design.kind.DesignKind.options`: LQR weights, placement poles, MPC
-    horizon, ...), parsed.
-
-    With ``preset`` (one of the thesis's Fig. 5.6 configurations) the gains are the SI
-    reference for configuration 6, scaled by :func:`recoilctl.design.laws.presets.preset_gains`;
-    reference terms not given follow :func:`~recoilctl.design.laws.presets.reference_gains`.
-    """
-
-    kind: str
-    rate_hz: float
-    gains: Mapping[str, float]
-    saturate: bool = False
-    anti_windup: bool = False
-    preset: str | None = None
-    options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class ScenarioSpec:
-    """``[scenario]``: what to simulate and how to judge it.
-
-    Parameters
-    ----------
-    t_end, output_dt : float
-        Simulated span and output spacing [s].
-    initial : Mapping[str, float]
-        Initial state values by name (others from trim) [state units].
-    shots : tuple of float
-        Commanded shot times [s]; a ``burst = {start, count, interval}`` expands into these.
-    burst : Mapping[str, float] or None
-        The burst as given, when one was.
-    trigger_jitter : float
-        Upper bound of the seeded uniform trigger delay [s].
-    trigger_latency : float
-        Fixed delay of every shot after its command [s] (the trigger's dead time).
-    reference : Mapping[str, float]
-        Setpoints by state name (hover at the origin when empty) [state units].
-    sensor_noise : Mapping[str, float]
-        Measurement noise standard deviation by state name [state units] (an angle's: its raw
-        tilt reading's).
-    attitude_filter : bool
-        Whether the controller sees the noisy angles through the flight controller's attitude
-        estimator (:mod:`recoilctl.validate.sensing`; default) or raw.
-    sensor_delay : float
-        Measurement age [s].
-    seed : int
-        Seed of every random draw.
-    recovery_tol_deg, recovery_tol_rate_deg_s : float
-        Recovery-time tolerances on attitude [deg] and attitude rate [deg/s].
-    target_distance : float
-        Distance to the target for shot patterns [m] (thesis §5.1: 1.76 m).
-    """
-
-    t_end: float = 3.0
-    output_dt: float = 0.001
-    initial: Mapping[str, float] = dataclasses.field(default_factory=dict)
-    shots: tuple[float, ...] = (0.5,)
-    burst: Mapping[str, float] | None = None
-    trigger_jitter: float = 0.0
-    trigger_latency: float = 0.0
-    reference: Mapping[str, float] = dataclasses.field(default_factory=dict)
-    sensor_noise: Mapping[str, float] = dataclasses.field(default_factory=dict)
-    attitude_filter: bool = True
-    sensor_delay: float = 0.0
-    seed: int = 0
-    recovery_tol_deg: float = 0.5
-    recovery_tol_rate_deg_s: float = 5.0
-    target_distance: float = 1.76
-
-
-@dataclass(frozen=True)
-class TuningSpec:
-    """``[tuning]``: the spring–mass–damper analogy (thesis §3.2) settings.
-
-    Parameters
-    ----------
-    zeta : float
-        Target damping ratio of the equivalent system (1 = critically damped).
-    wn : float or None
-        Target natural frequency [rad/s]; default a quarter of the motor-lag corner.
-    kp_theta, kd_theta : tuple of float
-        Swept ranges [N m/rad], [N m s/rad]; default 1/4 to 4 times the study's gains.
-    grid : int
-        Points per axis.
-    open_loops : tuple of str
-        Loops opened for the sweep (default ``("x",)``: the thesis tuned the attitude loop).
-    method : str
-        ``"exact"`` (dominant poles) or ``"thesis"`` (logarithmic decrement) relationship.
-    """
-
-    zeta: float = 1.0
-    wn: float | None = None
-    kp_theta: tuple[float, float] | None = None
-    kd_theta: tuple[float, float] | None = None
-    grid: int = 40
-    open_loops: tuple[str, ...] = ("x",)
-    method: str = "exact"
-
-
-@dataclass(frozen=True)
-class CampaignSpec:
-    """``[campaign]``: a Monte Carlo campaign over the true world (thesis §5.1's precision in
-    the field's spreads), :mod:`recoilctl.campaign.monte_carlo`.
-
-    Parameters
-    ----------
-    samples : int
-        Number of worlds.
-    seed : int
-        Seed of every draw (a sample's world depends on the seed and its index only).
-    defaults : bool
-        Draw the default spreads (:mod:`recoilctl.study.spreads`) for the keys the study does not
-        name.
-    draws : Mapping[str, Distribution]
-        Distributions by dotted study key (:mod:`recoilctl.study.distributions`).
-    """
-
-    samples: int = 1000
-    seed: int = 0
-    defaults: bool = True
-    draws: Mapping[str, Distribution] = dataclasses.field(
-        default_factory=lambda: MappingProxyType({}))
-
-
-@dataclass(frozen=True)
-class Study:
-    """A validated study: what to model, what kicks it, how it is controlled, what to run.
-
-    ``launcher`` is None for a study without ``[launcher]`` (nothing fires; its scenario has
-    no shots), ``controller`` None without ``[controller]``.
-    """
-
-    plant: PlantSpec
-    launcher: LauncherSpec | None
-    controller: ControllerSpec | None
-    scenario: ScenarioSpec
-    source: str
-    tuning: TuningSpec = TuningSpec()
-    campaign: CampaignSpec = CampaignSpec()
-    requirements: Requirements = Requirements()
 
 
 def _keys(table: Any, path: str, allowed: tuple[str, ...]) -> dict[str, Any]:
@@ -433,13 +204,6 @@ def _controller(table: Any) -> ControllerSpec:
             raise StudyError(f"controller.{opt.name}{err.where}: {err}") from None
     return ControllerSpec(kind=kind.name, rate_hz=rate, gains=MappingProxyType(values),
                           preset=preset, options=MappingProxyType(options), **flags)
-
-
-SCENARIO_KEYS = ("t_end", "output_dt", "initial", "shots", "burst", "trigger_jitter",
-                 "trigger_latency",
-                 "reference", "sensor_noise", "attitude_filter", "sensor_delay", "seed",
-                 "recovery_tol_deg",
-                 "recovery_tol_rate_deg_s", "target_distance")
 
 
 def _by_state(table: Any, path: str, state_names: tuple[str, ...], **bounds: Any
@@ -645,133 +409,3 @@ def parse_study(data: dict[str, Any], *, base: Path = Path("."), source: str = "
                  source=source, tuning=_tuning(data.get("tuning", {})),
                  campaign=_campaign(data.get("campaign", {}), plant, launcher, states),
                  requirements=_requirements(data.get("requirements", {}), scenario))
-
-
-def _key_path(key: str, assignment: str) -> list[str]:
-    """A dotted TOML key as its parts (quoted parts may hold dots: ``campaign."plant.m"``)."""
-    try:
-        node: Any = tomllib.loads(f"{key} = 0")
-    except tomllib.TOMLDecodeError:
-        raise StudyError(f"--set {assignment}: {key!r} is not a dotted key") from None
-    parts = []
-    while isinstance(node, dict):
-        (part, node), = node.items()
-        parts.append(part)
-    return parts
-
-
-def apply_override(data: dict[str, Any], assignment: str) -> tuple[str, ...]:
-    """Apply one ``--set dotted.key=value`` to parsed TOML data (value parsed as TOML).
-
-    Values that are not valid TOML are taken as strings, so ``--set plant.model=quad3d``
-    works without quotes. Returns the key path that was set.
-    """
-    key, sep, text = assignment.partition("=")
-    if not sep or not key.strip():
-        raise StudyError(f"--set {assignment}: expected dotted.key=value")
-    try:
-        value = tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = text
-    parts = _key_path(key.strip(), assignment)
-    node = data
-    for i, part in enumerate(parts[:-1]):
-        child = node.setdefault(part, {})
-        if not isinstance(child, dict):
-            raise StudyError(f"--set {assignment}: {'.'.join(parts[:i + 1])} is not a table")
-        node = child
-    node[parts[-1]] = value
-    return tuple(parts)
-
-
-def _switch_kind(data: dict[str, Any], file_kind: Any, given: set[tuple[str, ...]]) -> None:
-    """After ``--set controller.kind=...``, leave out the file's settings of the old kind.
-
-    The file's gains, preset and settings that the new kind does not take are dropped; those
-    given on the command line stay, so that a gain the user set for the new kind that it
-    does not take is still reported.
-    """
-    table = data.get("controller")
-    if not isinstance(table, dict):
-        return
-    try:
-        new = registry.kind(table.get("kind"))
-    except registry.UnknownKindError:
-        return  # reported when the table is validated
-    if new.name == file_kind:
-        return
-
-    def from_file(*path: str) -> bool:  # not set, nor inside a table set, on the command line
-        return not any(path[:len(g)] == g for g in given)
-
-    own = {o.name for o in new.options}
-    for key in list(table):
-        if key in ("kind", "rate_hz", "saturate", "anti_windup"):
-            continue
-        if key == "gains" and isinstance(table[key], dict):
-            for name in list(table[key]):
-                if name not in new.gains and from_file("controller", "gains", name):
-                    del table[key][name]
-        elif key == "preset" and not new.presets and from_file("controller", key):
-            del table[key]
-        elif key not in own and key not in ("gains", "preset") and from_file("controller", key):
-            del table[key]
-
-
-def load_study(path: str | Path | None = None, overrides: tuple[str, ...] = ()) -> Study:
-    """Read, override and validate a study; ``None`` means the built-in default study.
-
-    ``overrides`` are ``dotted.key=value`` assignments (:func:`apply_override`). One that
-    switches ``controller.kind`` leaves out the file's controller settings the new kind does
-    not take (the old kind's gains, preset and options); settings given as overrides are
-    always validated.
-
-    Raises
-    ------
-    StudyError
-        For an unreadable file, invalid TOML, or any invalid key or value.
-    """
-    if path is None:
-        text, base, source = DEFAULT_STUDY, Path("."), "built-in default study"
-    else:
-        path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as err:
-            raise StudyError(f"{path}: cannot read study file ({err.strerror or err})") \
-                from None
-        base, source = path.parent, str(path)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise StudyError(f"{source}: invalid TOML ({err})") from None
-    controller = data.get("controller")
-    file_kind = controller.get("kind") if isinstance(controller, dict) else None
-    given = {apply_override(data, assignment) for assignment in overrides}
-    if ("controller", "kind") in given:
-        _switch_kind(data, file_kind, given)
-    return parse_study(data, base=base, source=source)
-
-
-def study_as_dict(study: Study) -> dict[str, Any]:
-    """The study as resolved (every default filled in), as plain JSON-ready data."""
-    def plain(value: Any) -> Any:
-        if dataclasses.is_dataclass(value) and not isinstance(value, type):
-            return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
-        if isinstance(value, Mapping):
-            return {str(k): plain(v) for k, v in value.items()}
-        if isinstance(value, (tuple, list)):
-            return [plain(v) for v in value]
-        if isinstance(value, complex):
-            return [value.real, value.imag]
-        return value
-
-    out = plain(study)
-    if study.launcher is None:
-        return out
-    out["launcher"]["pulse"] = {"shape": study.launcher.pulse.shape,
-                                "impulse": study.launcher.pulse.impulse,
-                                "duration": study.launcher.pulse.duration,
-                                "times": list(study.launcher.pulse.times),
-                                "forces": list(study.launcher.pulse.forces)}
-    return out
