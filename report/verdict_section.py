@@ -65,7 +65,7 @@ def _competitor(s: Standing, lead: Standing) -> str:
             f"{_misses(s)}.")
 
 
-def _others(every: Mapping[str, Standing], named: set[str]) -> str:
+def _others(every: Mapping[str, Standing], named: set[str], where: str) -> str:
     meeting = [n for n, s in every.items() if s.meets and n not in named]
     missing = sum(1 for n, s in every.items() if not s.meets and n not in named)
     parts = ([f"also meeting every requirement, in order: {', '.join(meeting)}"]
@@ -76,14 +76,19 @@ def _others(every: Mapping[str, Standing], named: set[str]) -> str:
     if not parts:
         return ""
     text = "; ".join(parts)
-    return (text[0].upper() + text[1:] + " (the figure below shows where each design stands; "
-            "the requirements table lists every miss).")
+    return text[0].upper() + text[1:] + f" ({where})."
 
 
-def verdict_sentences(results: Mapping[str, Any]) -> list[str]:
+WHERE = ("the figure below shows where each design stands; the requirements table lists "
+         "every miss")
+"""Where the report's reader finds the designs the verdict only counts."""
+
+
+def verdict_sentences(results: Mapping[str, Any], *, where: str = WHERE) -> list[str]:
     """The verdict, at most three sentences: the verdict's design (or, when none meets the
-    requirements, that none does and the nearest), the nearest competitor, and the others;
-    the results' own verdict text when no design has a burst to weigh."""
+    requirements, that none does and the nearest), the nearest competitor, and the others
+    (``where`` says where each of them is shown); the results' own verdict text when no design
+    has a burst to weigh."""
     verdict = results.get("verdict") or {}
     lead, rival = lead_design(results), nearest_competitor(results)
     every = standings(results)
@@ -96,6 +101,6 @@ def verdict_sentences(results: Mapping[str, Any]) -> list[str]:
     if rival is not None:
         out.append(_competitor(every[rival], every[lead]))
     if len(out) < 3:
-        others = _others(every, {lead, rival})
+        others = _others(every, {lead, rival}, where)
         out += [others] if others else []
     return out

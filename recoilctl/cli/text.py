@@ -137,13 +137,15 @@ def design(report: dict[str, Any]) -> None:
 
 
 def run(results: dict[str, Any], out: Path) -> None:
-    """The comparison table of a run, the OCP, the verdict (and the robust one after a
-    campaign) and where the report is."""
+    """The comparison table of a run (a design that failed to build has no single-shot
+    figures), the OCP, the verdict as the report words it (at most three sentences; the table
+    shows which designs meet the requirements), the robust one after a campaign, and where the
+    report is."""
     print(f"{'design':<18} {'status':<9} {'exit [deg]':>10} {'peak [deg]':>10} "
           f"{'recovery [s]':>12} {'pos exc [m]':>11} {'gap to limit':>12} "
           f"{'station [m]':>11} {'firing [s]':>10} {'meets':>5}")
     for name, e in results["designs"].items():
-        m = e.get("single", {}).get("metrics", {})
+        m = (e.get("single") or {}).get("metrics") or {}
         burst = e.get("burst") or {}
         firing = (e.get("firing") or {}).get("interval_s")
         meets = (burst.get("requirements") or {}).get("meets")
@@ -156,14 +158,17 @@ def run(results: dict[str, Any], out: Path) -> None:
               f"{_fmt(firing, '10.3f')} {'yes' if meets else 'no':>5}")
         if e["error"]:
             print(f"  {e['error']}")
-        for note in e.get("gain_table", {}).get("extra", {}).get("notes", []):
+        for note in ((e.get("gain_table") or {}).get("extra") or {}).get("notes", []):
             print(f"  note: {note}")
     ocp = results["ocp"]
     print(f"physical limit (OCP): {_fmt(ocp.get('peak_deviation_deg'), '.3f')} deg peak "
           f"deviation ({ocp['status']}); shortest firing interval "
           + (f"{ocp['firing_interval_s']:.3f} s" if ocp.get("firing_interval_s")
              else f"n/a ({ocp.get('firing_error') or 'no interval up to the range searched'})"))
-    print(results["verdict"]["text"])
+    from recoilctl.report.verdict_section import verdict_sentences  # the report's own words
+
+    print(" ".join(verdict_sentences(results, where="the table above says which meet them; "
+                                                    "the report lists every miss")))
     robust = results.get("robustness")
     if robust:
         print(f"robust, {robust['samples']} sampled worlds per design: "

@@ -264,3 +264,20 @@ def test_feedforward_is_compared_with_the_mpc_whose_profile_it_plays(ranked):
     # against the station-keeping mpc (peak 14.2 deg) the share would be negative.
     assert table.rows[0][4] == "1.000"
     assert (6.90 - 0.599) / (6.90 - 14.2) < 0
+
+
+def test_the_command_line_prints_the_reports_verdict(ranked, capsys, tmp_path):
+    """``recoilctl run`` prints the report's verdict (its two first sentences word for word),
+    not the results' paragraph that lists every design's misses, and says where to look for
+    the rest in the terminal's words."""
+    from recoilctl.cli import text
+
+    text.run(ranked, tmp_path)
+    printed = capsys.readouterr().out.splitlines()
+    report = _sentences(_verdict(ranked))
+    (line,) = [ln for ln in printed if ln.startswith("mpc meets every requirement")]
+    said = _sentences(line)
+    assert said[:2] == report[:2] and len(said) == 3
+    assert said[2] == ("8 other designs miss at least one requirement (the table above says "
+                       "which meet them; the report lists every miss).")
+    assert ranked["verdict"]["text"] not in printed
