@@ -57,6 +57,12 @@ class GainTable:
     operating_point: dict[str, Any]
     extra: dict[str, Any] = field(default_factory=dict)
 
+    @property
+    def design(self) -> str:
+        """:attr:`kind` under the name the package root's API gave it before the glossary (and
+        that the gain files keep), for scripts that read it."""
+        return self.kind
+
     def values(self) -> dict[str, float]:
         """Gain values by name."""
         return {g.name: g.value for g in self.gains}

@@ -13,8 +13,14 @@ import pytest
 if TYPE_CHECKING:
     from recoilctl.job.pipeline import RunResult
 
-READERS = ("tests/cli/test_run.py", "tests/design/test_cascade_run.py")
-"""The test files that read :func:`quick_run` (paths from the root of the project)."""
+TESTS = Path(__file__).resolve().parent
+READERS = ("cli/test_run.py", "design/test_cascade_run.py")
+"""The test files that read :func:`quick_run` (paths from this folder)."""
+
+
+def _is_reader(path: Path) -> bool:
+    """Whether ``path`` is one of :data:`READERS`, wherever pytest's root folder is."""
+    return path.resolve() in {TESTS / r for r in READERS}
 
 
 @dataclass(frozen=True)
@@ -51,8 +57,8 @@ def quick_run(tmp_path_factory: pytest.TempPathFactory) -> QuickRun:
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Refuse a reader of :func:`quick_run` that :data:`READERS` does not name: it would run
     the main job again on whichever worker it lands on."""
-    unnamed = sorted({item.nodeid.split("::", 1)[0] for item in items
-                      if "quick_run" in item.fixturenames} - set(READERS))
+    unnamed = sorted({str(item.path) for item in items
+                      if "quick_run" in item.fixturenames and not _is_reader(item.path)})
     if unnamed:
         raise pytest.UsageError(f"tests/conftest.py: add {', '.join(unnamed)} to READERS "
                                 "(they read the shared quick run)")
@@ -60,15 +66,18 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 
 @pytest.hookimpl(optionalhook=True)
 def pytest_xdist_make_scheduler(config: pytest.Config, log):
-    """``--dist loadfile`` with :data:`READERS` as one file: the session fixture
-    :func:`quick_run` is computed once per worker, so they all go to one."""
+    """``--dist loadfile`` (the project's) with :data:`READERS` as one file: the session
+    fixture :func:`quick_run` is computed once per worker, so they all go to one. Another
+    ``--dist`` keeps xdist's own scheduling, and each worker that reads it runs it once."""
     if config.getvalue("dist") != "loadfile":
         return None
     from xdist.scheduler import LoadFileScheduling
 
+    root = config.rootpath
+
     class ReadersTogether(LoadFileScheduling):
         def _split_scope(self, nodeid: str) -> str:
             scope = super()._split_scope(nodeid)
-            return READERS[0] if scope in READERS else scope
+            return READERS[0] if _is_reader(root / scope) else scope
 
     return ReadersTogether(config, log)

@@ -50,19 +50,30 @@ def fly(model: PlantModel, controller: Controller, scenario: Scenario) -> Trajec
         return simulate(model, controller, scenario)
 
 
+def shots_at_requirements(traj: Trajectory, requirements: Requirements, judging: Judging, *,
+                          trim_u: np.ndarray,
+                          launcher_direction: tuple[float, float, float] | None = None,
+                          shots: Sequence[ShotMetrics] | None = None
+                          ) -> Sequence[ShotMetrics]:
+    """``traj``'s shots judged with the requirement's recovery tolerance, as the requirements
+    judge them (``shots``: the shots already judged with ``judging``, reused when its
+    tolerance is the requirement's)."""
+    if shots is not None and judging.tol_deg == requirements.recovery_tol_deg:
+        return shots
+    return shot_metrics(traj, trim_u=trim_u, tol_deg=requirements.recovery_tol_deg,
+                        tol_rate_deg_s=judging.tol_rate_deg_s, pre_window=judging.pre_window,
+                        launcher_direction=launcher_direction)
+
+
 def burst_check(traj: Trajectory, requirements: Requirements, judging: Judging, *,
                 trim_u: np.ndarray,
                 launcher_direction: tuple[float, float, float] | None = None,
                 shots: Sequence[ShotMetrics] | None = None) -> BurstCheck:
     """``traj`` held to ``requirements``, its shots judged with the requirement's recovery
-    tolerance (``shots``: the shots already judged with ``judging``, reused when its
-    tolerance is the requirement's)."""
-    if shots is None or judging.tol_deg != requirements.recovery_tol_deg:
-        shots = shot_metrics(traj, trim_u=trim_u, tol_deg=requirements.recovery_tol_deg,
-                             tol_rate_deg_s=judging.tol_rate_deg_s,
-                             pre_window=judging.pre_window,
-                             launcher_direction=launcher_direction)
-    return check(requirements, traj, shots)
+    tolerance (:func:`shots_at_requirements`)."""
+    return check(requirements, traj, shots_at_requirements(
+        traj, requirements, judging, trim_u=trim_u, launcher_direction=launcher_direction,
+        shots=shots))
 
 
 @dataclass(frozen=True)

@@ -56,7 +56,7 @@ def check_nonlinear(model: PlantModel, op: OperatingPoint, linear: Confirmation,
 
     One shot at ``t = 0`` through :func:`recoilctl.validate.simulate.simulate` (the planar
     PID of ``linear.gains`` at ``linear.rate_hz``, actuator limits), the shot reduced to the
-    channel the sweep analysed (only the channel input's entry of ``recoil_input``: for
+    channel the gain grid analysed (only the channel input's entry of ``recoil_input``: for
     ``planar3dof`` the pure torque :math:`Q R(t)`); then Eq. (3.10) fitted by least squares
     and by logarithmic decrement to the output's deviation from trim after the pulse, per
     unit of the channel impulse and timed from the pulse's midpoint (an impulse to within a

@@ -1,5 +1,5 @@
 """Thesis §3.2 step 4: the gains -> spring/damper relationship, an affine law fitted to the
-equivalent systems of a gain sweep (:func:`recoilctl.design.analogy.grid.fit_grid`)."""
+equivalent systems of the gain grid (:func:`recoilctl.design.analogy.grid.fit_grid`)."""
 
 from __future__ import annotations
 
@@ -58,7 +58,7 @@ class Relationship:
     Parameters
     ----------
     method : str
-        Which fit of the sweep it came from: ``"exact"`` or ``"thesis"``.
+        Which fit of the grid it came from: ``"exact"`` or ``"thesis"``.
     k_eq, c_eq, i_eq : AffineFit
         Stiffness, damping and inertia laws.
     points : int
@@ -66,7 +66,7 @@ class Relationship:
     kp_range, kd_range : tuple of float
         Span of the fitted gains [N*m/rad], [N*m*s/rad].
     base_gains : Mapping[str, float]
-        The sweep's fixed gains (the chosen gains are these with new ``kp_theta``/``kd_theta``).
+        The grid's fixed gains (the chosen gains are these with new ``kp_theta``/``kd_theta``).
     tau_motor : float
         The plant's motor time constant [s].
     plant : str

@@ -1,4 +1,4 @@
-"""What a sweep of the analogy's gain grid found: thesis Fig. 3.16/3.17 data, both fits of
+"""What the analogy's gain grid found: thesis Fig. 3.16/3.17 data, both fits of
 Eq. (3.10) and the equivalent systems, their units, tables and plain data."""
 
 from __future__ import annotations

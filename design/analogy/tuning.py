@@ -55,6 +55,12 @@ class TuningResult:
     open_loops: tuple[str, ...]
     confirmation: Confirmation
 
+    @property
+    def sweep(self) -> AnalogyGrid:
+        """:attr:`grid` under the name the package root's API gave it before the glossary, for
+        scripts that read it."""
+        return self.grid
+
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready: grids, Fig. 3.16/3.17 tables, relationship, gains, confirmation."""
         s = self.grid

@@ -27,7 +27,7 @@ from recoilctl.ocp.recoil.pulse import RecoilError
 from recoilctl.study.distributions import draw
 from recoilctl.validate.batch import BatchError, World, simulate_batch
 from recoilctl.validate.evaluate import Evaluation, Judging, judge
-from recoilctl.validate.metrics import shot_metrics
+from recoilctl.validate.burst import shots_at_requirements
 from recoilctl.validate.requirements import Requirements, flight_figures
 from recoilctl.validate.scenario import Scenario
 
@@ -112,12 +112,8 @@ def sample_metrics(ev: Evaluation, *, requirements: Requirements, judging: Judgi
     """
     head = ev.metrics().headline()
     head.pop("controller")
-    shots = ev.shots
-    if judging.tol_deg != requirements.recovery_tol_deg:
-        shots = shot_metrics(ev.trajectory, trim_u=trim_u,
-                             tol_deg=requirements.recovery_tol_deg,
-                             tol_rate_deg_s=judging.tol_rate_deg_s,
-                             pre_window=judging.pre_window, launcher_direction=launcher_direction)
+    shots = shots_at_requirements(ev.trajectory, requirements, judging, trim_u=trim_u,
+                                  launcher_direction=launcher_direction, shots=ev.shots)
     return {**head, **flight_figures(ev.trajectory, shots)}
 
 

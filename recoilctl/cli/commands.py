@@ -194,7 +194,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         result = run_sweep(args.study, tuple(args.set), axes, out, lhs=args.lhs,
                            seed=args.seed, samples=args.samples,
                            executor_name=_executor_name(args), workers=args.workers,
-                           scheduler=args.scheduler, progress=bar.update, started=lambda total: bar.reset(total=total))
+                           scheduler=args.scheduler, progress=bar.update,
+                           started=lambda total: bar.reset(total=total))
     _emit(args, result.report, lambda: text.sweep(result.report, out))
     return 0 if result.report["counts"]["ok"] else 1  # no point flew: nothing to compare
 

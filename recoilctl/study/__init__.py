@@ -7,11 +7,12 @@ from recoilctl.study.loading import load_study
 from recoilctl.study.overrides import apply_override
 from recoilctl.study.parsing import drawable_keys, parse_study
 from recoilctl.study.resolved import study_as_dict
-from recoilctl.study.schema import (DEFAULT_RATE_HZ, CampaignSpec, ControllerSpec, LauncherSpec,
-                                    PlantSpec, ScenarioSpec, Study, StudyError, TuningSpec)
+from recoilctl.study.schema import (CONTROLLER_KEYS, DEFAULT_RATE_HZ, PULSE_SHAPES, SCENARIO_KEYS,
+                                    CampaignSpec, ControllerSpec, LauncherSpec, PlantSpec,
+                                    ScenarioSpec, Study, StudyError, TuningSpec)
 from recoilctl.study.spreads import default_spreads
 
-__all__ = ["DEFAULT_RATE_HZ", "DEFAULT_STUDY", "CampaignSpec", "ControllerSpec", "Distribution",
+__all__ = ["CONTROLLER_KEYS", "DEFAULT_RATE_HZ", "DEFAULT_STUDY", "PULSE_SHAPES", "SCENARIO_KEYS", "CampaignSpec", "ControllerSpec", "Distribution",
            "DistributionError", "LauncherSpec", "PlantSpec", "ScenarioSpec", "Study",
            "StudyError", "TuningSpec", "apply_override", "default_spreads", "drawable_keys",
            "load_study", "parse_study", "study_as_dict"]

@@ -27,8 +27,8 @@ from recoilctl.validate.scenario import Scenario
 from recoilctl.validate.shot_plan import ShotPlan, shot_plan
 
 TUNING_CHANNELS = {"rig2d": ("F4", "theta"), "planar6dof": ("F5", "theta")}
-"""Recoil channel the analogy sweeps, where it is not the planar ``tau -> theta``: the rig's
-and the sprung launcher's recoil force, through to the vehicle's pitch."""
+"""Recoil channel the analogy grid is fitted on, where it is not the planar ``tau -> theta``:
+the rig's and the sprung launcher's recoil force, through to the vehicle's pitch."""
 
 
 def build_plant(study: Study) -> PlantModel:
@@ -78,6 +78,8 @@ def build_controller(study: Study, model: PlantModel, op: OperatingPoint, *,
     StudyError
         When the design cannot be built (the design's reason after ``controller:``).
     """
+    if plan is not None and timing is not None:
+        raise TypeError("build_controller: give plan or timing, not both")
     if study.controller is None:
         return None
     if timing is not None:

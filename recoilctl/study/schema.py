@@ -158,7 +158,7 @@ class TuningSpec:
     grid : int
         Points per axis.
     open_loops : tuple of str
-        Loops opened for the sweep (default ``("x",)``: the thesis tuned the attitude loop).
+        Loops opened for the gain grid (default ``("x",)``: the thesis tuned the attitude loop).
     method : str
         ``"exact"`` (dominant poles) or ``"thesis"`` (logarithmic decrement) relationship.
     """

@@ -10,6 +10,7 @@ from recoilctl import campaign
 from recoilctl.campaign import robustness
 from recoilctl.ocp.plants import planar3dof
 from recoilctl.study import load_study
+from recoilctl.validate.burst import burst_check
 from recoilctl.validate.evaluate import Judging, judge
 from recoilctl.validate.metrics import shot_metrics
 from recoilctl.validate.requirements import Requirements, check, sample_check
@@ -96,7 +97,8 @@ def test_the_last_shot_settles_at_the_requirements_tolerance_in_both_judgements(
         Judging(tol_deg=0.5)
     ev = judge(traj, trim_u=np.zeros(2), judging=judging)
     assert ev.metrics().headline()["recovered"]
-    nominal = check(req, traj, shot_metrics(traj, trim_u=np.zeros(2), tol_deg=0.05))
+    nominal = burst_check(traj, req, judging, trim_u=np.zeros(2), shots=ev.shots)
+    assert nominal == check(req, traj, shot_metrics(traj, trim_u=np.zeros(2), tol_deg=0.05))
     metrics = campaign.sample_metrics(ev, requirements=req, judging=judging,
                                       trim_u=np.zeros(2))
     assert metrics["settled"] is settles and nominal.recovered is settles

@@ -12,6 +12,7 @@ import recoilctl.study as study
 FOLDER = Path(study.__file__).parent
 DEFINED_IN = {
     "DEFAULT_STUDY": "default_study", "DEFAULT_RATE_HZ": "schema", "StudyError": "schema",
+    "CONTROLLER_KEYS": "schema", "PULSE_SHAPES": "schema", "SCENARIO_KEYS": "schema",
     "Study": "schema", "PlantSpec": "schema", "LauncherSpec": "schema",
     "ControllerSpec": "schema", "ScenarioSpec": "schema", "TuningSpec": "schema",
     "CampaignSpec": "schema", "parse_study": "parsing", "drawable_keys": "parsing",

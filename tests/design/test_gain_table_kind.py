@@ -54,3 +54,17 @@ def test_the_json_file_and_the_tables_plain_data_keep_the_design_key():
 def test_the_c_header_names_the_kind_in_its_comment():
     header = to_header(from_json(FILE).table, study_params={}, name="pd")
     assert 'Gain table of a "pd" design at 250.0 Hz' in header
+
+
+def test_the_root_apis_old_attribute_names_still_read():
+    """Scripts written against the package root before the glossary read ``table.design``
+    and ``tuning.sweep``: the same values as ``kind`` and ``grid``."""
+    import recoilctl as rc
+    study = rc.load_study(overrides=("controller.kind=lqr",))
+    model = rc.build_plant(study)
+    table = rc.build_controller(study, model, rc.operating_point(model)).gain_table()
+    assert table.design == table.kind == "lqr"
+    from recoilctl.study.build import analogy_tuning
+    pid = rc.load_study(overrides=("tuning.grid=4",))
+    tuning = analogy_tuning(pid, model, rc.operating_point(model), confirm=False)
+    assert tuning.sweep is tuning.grid

@@ -1,4 +1,5 @@
-"""Thesis §3.2 tuning: the vectorised gain grid against per-point reference code and closed forms."""
+"""Thesis §3.2 tuning: the vectorised gain grid against per-point reference code and closed
+forms."""
 
 import json
 
