@@ -53,9 +53,10 @@ def robustness_blocks(results: Mapping[str, Any]) -> list[Block]:
                   "tolerances when it meets the study's requirements as the nominal verdict "
                   "judges a burst: the design held, the exit error within the tolerance, the "
                   "vehicle within the station distance and the tilt bound over the flight, "
-                  "and the attitude recovered by its end. Every figure is over the samples "
-                  "drawn: one that could not be flown is a miss, and a sample without a "
-                  "value (not flown, not recovered) ranks above every value, so that a "
+                  "and the attitude settled onto the aim after the last shot. Every figure is "
+                  "over the samples drawn: one that could not be flown is a miss, and a "
+                  "sample without a value (not flown, not recovered) ranks above every value, "
+                  "so that a "
                   f"quantile that reaches one is {MISSING}. Campaign wall time "
                   f"{robust['seconds']:.1f} s."),
         table("What each sample draws (study key: distribution)", ("key", "distribution"),

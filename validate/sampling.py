@@ -126,5 +126,5 @@ class Sampler:
     def first_outside(self, x: np.ndarray) -> int | None:
         """The first row of ``x`` ``(N, nx)`` outside the limits (:func:`within_limits`), or
         None."""
-        inside = np.abs(x) <= self.bound
-        return None if inside.all() else int(np.argmin(inside.all(axis=-1)))
+        inside = within_limits(x, self.bound)
+        return None if inside.all() else int(np.argmin(inside))

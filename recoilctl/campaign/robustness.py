@@ -9,9 +9,10 @@ planned against the campaign's latency spread
 ``[requirements]`` as the nominal verdict judges a burst
 (:func:`recoilctl.validate.requirements.sample_check`): the design held, every exit error within
 ``exit_tol_deg``, within ``station_m`` of the station and ``max_tilt_deg`` of level over the run,
-and the attitude recovered by its end. The robust verdict names the design with the highest
-probability of meeting them (over every sample drawn: one that could not be flown is a miss,
-:mod:`recoilctl.validate.statistics`), ties going to the smaller 95th-percentile peak deviation.
+and the attitude settled within ``recovery_tol_deg`` after the last shot. The robust verdict
+names the design with the highest probability of meeting them (over every sample drawn: one
+that could not be flown is a miss, :mod:`recoilctl.validate.statistics`), ties going to the
+smaller 95th-percentile peak deviation.
 """
 
 from __future__ import annotations
@@ -188,8 +189,9 @@ def _verdict(summary: Mapping[str, dict[str, Any]], samples: int, requirements: 
     exit_stats = s["summary"].get("exit_error_deg") or {}
     r = requirements
     text = (f"{best} meets the requirements (exit error at most {r.exit_tol_deg:g} deg, within "
-            f"{r.station_m:g} m of the station, tilt at most {r.max_tilt_deg:g} deg, attitude "
-            f"recovered) in {100 * s['p_meets_tolerances']:.1f} % of {samples} sampled worlds "
+            f"{r.station_m:g} m of the station, tilt at most {r.max_tilt_deg:g} deg, settled "
+            f"within {r.recovery_tol_deg:g} deg after the last shot) in "
+            f"{100 * s['p_meets_tolerances']:.1f} % of {samples} sampled worlds "
             f"of {flown_scenario(scenario)}; 95th percentiles: exit error "
             f"{_degrees(exit_stats.get('p95'), 3)}, peak deviation {_degrees(p95(best), 2)}.")
     return best, text
