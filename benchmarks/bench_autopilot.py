@@ -41,10 +41,11 @@ torque in the plant's sign convention (``Airframe.signs``).
 v1.18) and :class:`~recoilctl.design.autopilot.ardupilot_firmware.ArduPilotLoops` (4.7 and 4.6)
 with the cascade's parameters (:data:`PX4_VALUES`, :data:`ARDUPILOT_VALUES`, every rate-loop
 term non-zero) and the firmware's defaults for every parameter the cascade does not set
-(``MC_YAW_WEIGHT`` 0.4, the rate limits; ArduPilot's input shaping and square-root controller),
-except where a case names its own (:data:`ARDUPILOT_P_ONLY`). PX4 is fed the torque the
-cascade's allocation left unallocated at each sample (the allocator status its integrators
-freeze on); ArduPilot's mixer saturation is not fed back.
+(``MC_YAW_WEIGHT`` 0.4, the rate limits; ArduPilot's input shaping), except where a case
+names its own (:data:`ARDUPILOT_LINEAR` for both, :data:`ARDUPILOT_P_ONLY` for the
+firmware). PX4 is fed the torque the cascade's allocation left unallocated at each sample
+(the allocator status its integrators freeze on); ArduPilot's mixer saturation is not fed
+back.
 
 **Agreement** per axis :math:`i` over the :math:`N` samples of a case:
 
@@ -123,11 +124,15 @@ ARDUPILOT_VALUES: Mapping[str, float] = MappingProxyType({
 """The ArduPilot cascade's parameters: every rate-loop term of every axis non-zero and off its
 default, IMAX low enough that the random trajectory holds it on a third of the samples or
 more."""
+ARDUPILOT_LINEAR: Mapping[str, float] = MappingProxyType({
+    **ARDUPILOT_VALUES, **{f"ATC_ACC_{a}_MAX": 0.0 for a in "RPY"}})
+"""The ArduPilot cascade's parameters with its attitude loop linear (no square-root
+controller: ``ATC_ACC_*_MAX`` 0, Copter 4.7's names)."""
 ARDUPILOT_P_ONLY: Mapping[str, float] = MappingProxyType({
-    "ATC_RATE_FF_ENAB": 0.0,
-    **{f"ATC_ACC_{a}_MAX": 0.0 for a in "RPY"}, **{f"ATC_ACCEL_{a}_MAX": 0.0 for a in "RPY"}})
-"""Firmware parameters that reduce ArduPilot's attitude loop to its P gain: no input shaping
-or rate feed-forward, no square-root controller (4.7's and 4.6's names)."""
+    "ATC_RATE_FF_ENAB": 0.0, **{f"ATC_ACCEL_{a}_MAX": 0.0 for a in "RPY"}})
+"""Firmware parameters that, with :data:`ARDUPILOT_LINEAR`, reduce ArduPilot's attitude loop to
+its P gain: no input shaping or rate feed-forward, and 4.6's names of the acceleration
+limits."""
 STEP = (math.radians(10.0), math.radians(-15.0), math.radians(20.0))
 """The closed-loop attitude set-point step, plant roll, pitch, yaw [rad]."""
 HELD = (math.radians(5.0), math.radians(-4.0), math.radians(6.0))
@@ -176,9 +181,9 @@ CASES = (
     Case("random, attitude loop at 50 Hz", "px4", "random", 4.0, 1.5, attitude_rate_hz=50.0,
          values=PX4_VALUES),
     Case("rate set-point step (attitude P only)", "ardupilot", "held", 0.3, 0.15, HELD,
-         values=ARDUPILOT_VALUES, firmware=ARDUPILOT_P_ONLY),
+         values=ARDUPILOT_LINEAR, firmware=ARDUPILOT_P_ONLY),
     Case("random, integrator at IMAX (attitude P only)", "ardupilot", "random", 4.0, 1.5,
-         values=ARDUPILOT_VALUES, firmware=ARDUPILOT_P_ONLY),
+         values=ARDUPILOT_LINEAR, firmware=ARDUPILOT_P_ONLY),
     Case("attitude set-point step (firmware's attitude loop)", "ardupilot", "closed", 0.5,
          0.25, STEP, values=ARDUPILOT_VALUES),
 )

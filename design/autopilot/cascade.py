@@ -17,9 +17,15 @@ Per axis (roll, pitch, yaw; the planar plants have pitch only), with the attitud
   integrator's factor :math:`1 - (\\epsilon / 400°/s)^2`, its clamp, and its freeze while the
   allocation leaves torque of the error's sign unallocated (commanded less flown, the flown
   torque the pseudo-inverse of the allocation's linear map applied to the motors' outputs).
-- **ArduPilot**: :math:`r = P_{att} e`, :math:`e` the body-frame rotation vector from the
-  measured to the set-point attitude (``AC_AttitudeControl/AC_AttitudeControl_Multi.cpp``
-  @ 0074fbc97028), and the continuous rate loop of :mod:`recoilctl.design.autopilot.rate_loop`.
+- **ArduPilot** as its firmware runs it (the reference,
+  :mod:`recoilctl.design.autopilot.ardupilot_firmware`): the thrust-vector attitude error with
+  its heading remainder and yaw limit through the square-root controller (``ATC_ACC_*_MAX``;
+  :mod:`recoilctl.design.autopilot.ardupilot_attitude_law`); the rate loop at the loop rate as
+  the exact map of the ``INS_GYRO_FILTER`` biquad at the IMU rate with the gyro held over the
+  loop sample and ``AC_PID``'s alpha filters, on the rate target the attitude controller left
+  on the previous tick (:mod:`recoilctl.design.autopilot.ardupilot_rate_map`); the integrator
+  clamped to ``IMAX`` and stopped while the allocation leaves torque on the axis unallocated
+  (unless it shrinks), and ``PDMX`` on P + D.
 
 The normalised torques and the collective thrust go through the autopilot's own allocation
 and saturation handling to the motors, each motor's output times its rotor's full thrust, and
@@ -42,20 +48,23 @@ cascade flies, leaves it at rest), the gyro's variation between the loop's sampl
 firmware filters every IMU sample; here the sample read at the loop tick is held over the
 IMU samples since the previous tick), and the allocator status's one-sample delay (the
 firmware freezes on the status of the previous allocation, the cascade on its own sample's).
-ArduPilot: the square-root angle controller (linear for small errors), input shaping and
-slew limiter (``SMAX`` = 0) and rate limits. Both: notch filters and battery scaling.
+ArduPilot: the gyro's variation between samples (as PX4's), the input shaping and rate
+feed-forward (``ATC_INPUT_TC``, ``ATC_RATE_FF_ENAB``: at rest at a constant set-point the
+target has reached), the rate limits ``ATC_RATE_*_MAX`` (0 by default), the slew limiter
+``SMAX`` (taken as not engaged), the feed-forward's scaling beyond a 30 deg thrust error, and
+the mixer limit flags' one-sample delay (the cascade stops on this sample's allocation). Both:
+notch filters and battery scaling.
 ``saturate`` clips the plant's inputs to their bounds, which the allocation's outputs already
 keep.
 
 The continuous law ``(x, z) -> (u, z_dot)`` (:attr:`Cascade.law`) is what linearisation sees.
-PX4's is the exact continuous equivalent of the discrete map at the loop rate (its matrix
-logarithm, :func:`~recoilctl.design.autopilot.px4_rate_map.px4_rate_loop`), with the
-integrator linear (factor 1, no clamp or freeze: exact for rate errors small against
-400 deg/s) and the rate limits as ``fmin``/``fmax``; ArduPilot's is continuous.
-:meth:`Cascade.step` advances the filter and integrator states exactly over a sample
-(PX4's map; ArduPilot's continuous filters by zero-order hold with the measurement held),
-applies the integrators' nonlinear update and holds the rate set-point between attitude-loop
-samples (``attitude_rate_hz`` below the rate loop's).
+Each autopilot's is the exact continuous equivalent of its discrete map at the loop rate (the
+matrix logarithm, :func:`~recoilctl.design.autopilot.held_map.stack`), with the integrator
+linear (PX4: factor 1, no clamp or freeze, exact for rate errors small against 400 deg/s;
+ArduPilot: no clamp, stop or ``PDMX``) and PX4's rate limits as ``fmin``/``fmax``.
+:meth:`Cascade.step` advances the filter and integrator states by the map, applies the
+integrators' nonlinear update and holds the rate set-point between attitude-loop samples
+(``attitude_rate_hz`` below the rate loop's).
 """
 
 from __future__ import annotations
@@ -67,17 +76,16 @@ from typing import Any, Mapping, Sequence
 
 import casadi as ca
 import numpy as np
-from scipy.linalg import expm
 
 from recoilctl.design.autopilot.allocation import (Airframe, airframe, rotors_from_parameters,
                                                    wrench_matrix)
-from recoilctl.design.autopilot.cascade_settings import (CascadeSettings, ap_names,
-                                                         parameter_unit)
-from recoilctl.design.autopilot.px4_attitude_law import (conjugate, euler_quaternion, qmul,
-                                                         px4_rate_setpoint)
+from recoilctl.design.autopilot.cascade_settings import CascadeSettings, parameter_unit
+from recoilctl.design.autopilot.px4_attitude_law import px4_rate_setpoint
 from recoilctl.design.autopilot.px4_firmware import FLT_EPSILON, I_FACTOR_RATE
-from recoilctl.design.autopilot.px4_rate_map import RateMap, px4_rate_loop
-from recoilctl.design.autopilot.rate_loop import FilterBlock, ardupilot_rate_torque
+from recoilctl.design.autopilot.ardupilot_attitude_law import ardupilot_rate_setpoint
+from recoilctl.design.autopilot.ardupilot_rate_map import ardupilot_rate_loop
+from recoilctl.design.autopilot.held_map import RateMap
+from recoilctl.design.autopilot.px4_rate_map import px4_rate_loop
 from recoilctl.design.autopilot.saturation import allocation_function
 from recoilctl.design.controller import Controller, ControllerError
 from recoilctl.design.evaluator import Evaluator
@@ -120,21 +128,6 @@ class FeedForward:
         return out
 
 
-def attitude_error(model: PlantModel, x: ca.SX, setpoint: Mapping[str, float]
-                   ) -> tuple[ca.SX, ca.SX]:
-    """ArduPilot's attitude error [rad] per axis, the full quaternion error
-    :math:`2\\,\\mathrm{sign}(q_{e,w})\\, q_{e,xyz}` of :math:`q_e = q^{-1} q_{sp}` (in the plane
-    :math:`\\theta_{sp} - \\theta`), and the measured body rates [rad/s]."""
-    idx = model.state_index
-    if model.spatial:
-        q = euler_quaternion(*(x[idx(a)] for a in ("phi", "theta", "psi")))
-        q_sp = euler_quaternion(*(ca.SX(setpoint[a]) for a in ("phi", "theta", "psi")))
-        qe = qmul(conjugate(q), q_sp)
-        return 2 * ca.sign(qe[0]) * qe[1:], ca.vertcat(*(x[idx(w)] for w in "pqr"))
-    return (ca.vertcat(setpoint["theta"] - x[idx("theta")]),
-            ca.vertcat(x[idx("theta_dot")]))
-
-
 def _height(model: PlantModel) -> tuple[str, str]:
     return ("z", "z_dot") if model.spatial else ("y", "y_dot")
 
@@ -155,7 +148,7 @@ class Cascade(Controller):
     def __init__(self, *, kind: str, model: PlantModel, op: OperatingPoint, rate_hz: float,
                  settings: CascadeSettings, values: dict[str, float], frame: Airframe,
                  w: np.ndarray, allocation: ca.Function, law: ca.Function,
-                 parts: ca.Function, blocks: Sequence[FilterBlock | RateMap],
+                 parts: ca.Function, blocks: Sequence[RateMap],
                  discrete: dict[str, np.ndarray], divider: int,
                  setpoint: dict[str, float], saturate: bool, feedforward: FeedForward | None,
                  airframe_used: Mapping[str, float], extra: Mapping[str, Any]):
@@ -199,11 +192,10 @@ class Cascade(Controller):
         n = np.concatenate(([thrust[0] / self.wrench_matrix[0, 0]], torque))
         if self.feedforward is not None:
             n = n + self.feedforward.at(t)
-        if "E" in self._d:
+        if self.settings.autopilot == "px4":
             self._px4_integrators(z, zf, v, n, z_next)
         else:
-            for i, lim, _ in self._clamp:
-                z_next[i] = min(max(z_next[i], -lim), lim)
+            self._ardupilot_integrators(zf, v, n, z_next)
         z_out = np.concatenate((z_next, rate_sp)) if self.divider > 1 else z_next
         return n, z_out
 
@@ -225,11 +217,35 @@ class Cascade(Controller):
             factor = max(0.0, 1.0 - (e / I_FACTOR_RATE) ** 2)
             z_next[i] = min(max(z[i] + factor * self._d["ki_dt"][axis] * e, -lim), lim)
 
+    def _ardupilot_integrators(self, zf: np.ndarray, v: np.ndarray, n: np.ndarray,
+                               z_next: np.ndarray) -> None:
+        """ArduPilot's nonlinear terms in place of the linear ones
+        (:mod:`~recoilctl.design.autopilot.ardupilot_rate_map`; ``AC_PID`` steps 2-3 of
+        :mod:`~recoilctl.design.autopilot.ardupilot_pid`): the integrator held while the mixer
+        saturates the axis (here: the allocation leaves part of this sample's command on the
+        axis unallocated) unless it shrinks, and clamped to ``IMAX``; then ``PDMX`` on P + D.
+        ``n`` (the torque columns) and ``z_next`` are corrected in place."""
+        d = self._d
+        error = d["E"] @ zf + d["Ev"] @ v
+        unallocated = self.unallocated(n) if self._clamp else ()
+        for i, lim, axis in self._clamp:
+            e, held_i, linear = error[axis], zf[i], z_next[i]
+            shrinking = (held_i >= FLT_EPSILON and e <= -FLT_EPSILON) or \
+                (held_i <= -FLT_EPSILON and e >= FLT_EPSILON)
+            new = held_i if abs(unallocated[axis]) > FLT_EPSILON and not shrinking else \
+                min(max(linear, -lim), lim)
+            n[1 + axis] += new - linear
+            z_next[i] = new
+        pd = d["PD"] @ zf + d["PDv"] @ v
+        over = np.abs(pd) - d["pd_limit"]
+        for axis in np.flatnonzero(over > 0.0):
+            n[1 + axis] -= np.sign(pd[axis]) * over[axis]
+
     def unallocated(self, n: np.ndarray) -> np.ndarray:
-        """PX4: the torque per axis [1] the allocation leaves unallocated of the normalised
-        command ``n``, commanded less flown (the motors' outputs of :attr:`allocation` through
-        the pseudo-inverse of its linear map); the allocator status the integrators freeze
-        on."""
+        """The torque per axis [1] the allocation leaves unallocated of the normalised command
+        ``n``, commanded less flown (the motors' outputs of :attr:`allocation` through the
+        pseudo-inverse of its linear map): PX4's allocator status and ArduPilot's mixer limit
+        flags, which the integrators stop on."""
         motors = np.asarray(self._allocate(n)[1], float).ravel()
         return n[1:] - self._d["flown"] @ motors
 
@@ -272,43 +288,6 @@ class Cascade(Controller):
                                     "values": ff.values.tolist()}
         return GainTable(kind=self.kind, rate_hz=self.rate_hz, gains=rows,
                          operating_point=self.operating_point.as_dict(), extra=extra)
-
-
-def _discretise(f: np.ndarray, g: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    n, m = f.shape[0], g.shape[1]
-    big = np.zeros((n + m, n + m))
-    big[:n, :n], big[:n, n:] = f, g
-    e = expm(big * dt)
-    return e[:n, :n], e[:n, n:]
-
-
-def _ardupilot_rate_loop(values: dict[str, float], axes: tuple[str, ...], rate_hz: float
-                         ) -> tuple[list[FilterBlock], ca.SX, ca.SX, ca.SX, ca.SX,
-                                    dict[str, np.ndarray]]:
-    """ArduPilot's rate loops (:func:`~recoilctl.design.autopilot.rate_loop.
-    ardupilot_rate_torque`): their blocks, filter states, derivatives, torques, inputs
-    :math:`v = (r, \\omega)` and their exact discretisation at ``rate_hz``."""
-    r_in = ca.SX.sym("r", len(axes))
-    w_in = ca.SX.sym("w", len(axes))
-    blocks, torques = [], []
-    for i, axis in enumerate(axes):
-        block = FilterBlock(axis)
-        torques.append(ardupilot_rate_torque(block, values=values, names=ap_names(axis),
-                                             rate_sp=r_in[i], rate=w_in[i]))
-        blocks.append(block)
-    zf = ca.vertcat(*(s for b in blocks for s in b.syms)) if any(b.syms for b in blocks) \
-        else ca.SX(0, 1)
-    zf_dot = ca.vertcat(*(e for b in blocks for e in b.rhs)) if zf.numel() else ca.SX(0, 1)
-    tau = ca.vertcat(*torques)
-    v = ca.vertcat(r_in, w_in)
-    jac = ca.Function("cascade_blocks", [zf, v], [ca.jacobian(zf_dot, zf), ca.jacobian(zf_dot, v),
-                                                  ca.jacobian(tau, zf), ca.jacobian(tau, v)])
-    f_m, g_m, h_m, j_m = (np.asarray(m, float).reshape(s) for m, s in zip(
-        jac(np.zeros(zf.numel()), np.zeros(v.numel())),
-        ((zf.numel(), zf.numel()), (zf.numel(), v.numel()), (len(axes), zf.numel()),
-         (len(axes), v.numel()))))
-    phi, gamma = _discretise(f_m, g_m, 1.0 / rate_hz)
-    return blocks, zf, zf_dot, tau, v, {"Phi": phi, "Gamma": gamma, "H": h_m, "J": j_m}
 
 
 def _flown(allocation: ca.Function, frame: Airframe, thrust: float) -> np.ndarray:
@@ -389,22 +368,21 @@ def cascade(model: PlantModel, op: OperatingPoint, *, settings: CascadeSettings,
         if k in ref:
             ref[k] = float(v)
     x = ca.SX.sym("x", model.nx)
+    imu_rate = settings.imu_rate(rate_hz)
     if settings.autopilot == "px4":
         rate_sp, rates = px4_rate_setpoint(model, x, ref, values, frame.axes)
-        blocks, discrete = px4_rate_loop(values, frame.axes, settings.imu_rate(rate_hz),
-                                         float(rate_hz))
-        zf = ca.SX.sym("zf", discrete["Phi"].shape[0])
-        v = ca.SX.sym("v", 2 * len(frame.axes))
-        zf_dot = ca.DM(discrete["F"]) @ zf + ca.DM(discrete["G"]) @ v
-        tau = ca.DM(discrete["H"]) @ zf + ca.DM(discrete["J"]) @ v
-        discrete["flown"] = _flown(allocation, frame, float(
-            (frame.mixer @ np.asarray(op.u, float))[0]) / w[0, 0])
-        extra = {**(extra or {}), "imu_rate_hz": settings.imu_rate(rate_hz)}
+        blocks, discrete = px4_rate_loop(values, frame.axes, imu_rate, float(rate_hz))
     else:
-        err, rates = attitude_error(model, x, ref)
-        rate_sp = ca.DM([values[ap_names(a)["att_p"]] for a in frame.axes]) * err
-        blocks, zf, zf_dot, tau, v, discrete = _ardupilot_rate_loop(values, frame.axes,
-                                                                      float(rate_hz))
+        rate_sp, rates = ardupilot_rate_setpoint(model, x, ref, values, frame.axes,
+                                                 divider / float(rate_hz))
+        blocks, discrete = ardupilot_rate_loop(values, frame.axes, imu_rate, float(rate_hz))
+    zf = ca.SX.sym("zf", discrete["Phi"].shape[0])
+    v = ca.SX.sym("v", 2 * len(frame.axes))
+    zf_dot = ca.DM(discrete["F"]) @ zf + ca.DM(discrete["G"]) @ v
+    tau = ca.DM(discrete["H"]) @ zf + ca.DM(discrete["J"]) @ v
+    discrete["flown"] = _flown(allocation, frame, float(
+        (frame.mixer @ np.asarray(op.u, float))[0]) / w[0, 0])
+    extra = {**(extra or {}), "imu_rate_hz": imu_rate}
 
     tilt = 1.0
     for a in ("phi", "theta"):

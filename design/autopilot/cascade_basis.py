@@ -3,7 +3,7 @@
 Per axis the gains a structured design chooses are the attitude P :math:`A` and the rate
 loop's effective P and D (:math:`k_p = K P`, :math:`k_d = K D` on PX4, where ``MC_*RATE_K``
 multiplies P, I and D but not FF: ``mc_rate_control_params.yaml`` @ 0227117ffe33,
-:mod:`recoilctl.design.autopilot.rate_loop`; :math:`P`, :math:`D` on ArduPilot). The
+:mod:`recoilctl.design.autopilot.px4_rate_map`; :math:`P`, :math:`D` on ArduPilot). The
 cascade's continuous law is affine in the rate gains for a fixed set of filter states, and the
 rate set-point :math:`r = A e` multiplies them by :math:`A`: every Jacobian of the law at trim
 (:class:`~recoilctl.design.autopilot.sampled_loop.LawJacobian`, stacked as one matrix
@@ -74,7 +74,7 @@ def _names(autopilot: str, axis: str) -> dict[str, str]:
 
 
 def _derivative_filter(autopilot: str, axis: str) -> str:
-    """The parameter of the low-pass a D term needs (:mod:`.rate_loop`)."""
+    """The parameter of the low-pass a D term needs (:mod:`.px4_rate_map`, :mod:`.ardupilot_rate_map`)."""
     return "IMU_DGYRO_CUTOFF" if autopilot == "px4" else ap_names(axis)["fltd"]
 
 

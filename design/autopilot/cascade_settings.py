@@ -31,12 +31,13 @@ def px4_names(axis: str) -> dict[str, str]:
 
 def ap_names(axis: str) -> dict[str, str]:
     """ArduPilot's parameter of each term of ``axis``: att_p, p, i, d, ff, imax, fltt, flte,
-    fltd."""
+    fltd, d_ff, pdmx, acc_max."""
     a = AP_AXIS[axis]
     return {"att_p": f"ATC_ANG_{a}_P", "p": f"ATC_RAT_{a}_P", "i": f"ATC_RAT_{a}_I",
             "d": f"ATC_RAT_{a}_D", "ff": f"ATC_RAT_{a}_FF", "imax": f"ATC_RAT_{a}_IMAX",
             "fltt": f"ATC_RAT_{a}_FLTT", "flte": f"ATC_RAT_{a}_FLTE",
-            "fltd": f"ATC_RAT_{a}_FLTD"}
+            "fltd": f"ATC_RAT_{a}_FLTD", "d_ff": f"ATC_RAT_{a}_D_FF",
+            "pdmx": f"ATC_RAT_{a}_PDMX", "acc_max": f"ATC_ACC_{a[0]}_MAX"}
 
 
 PX4_DEFAULTS: dict[str, float] = {
@@ -64,9 +65,14 @@ AP_DEFAULTS: dict[str, float] = {
     **{ap_names("yaw")[t]: v for t, v in (
         ("p", 0.18), ("i", 0.018), ("d", 0.0), ("ff", 0.0), ("imax", 0.5), ("fltt", 20.0),
         ("flte", 2.5), ("fltd", 20.0))},
+    **{ap_names(a)[t]: 0.0 for a in AP_AXIS for t in ("d_ff", "pdmx")},
+    **{ap_names(a)["acc_max"]: v for a, v in (("roll", 1100.0), ("pitch", 1100.0),
+                                              ("yaw", 270.0))},
     "INS_GYRO_FILTER": 20.0}
 """ArduPilot Copter's defaults (AC_AttitudeControl_Multi.h @ 0074fbc97028: rate PIDs and their
-filters; AC_ATTITUDE_CONTROL_ANGLE_P 4.5; AP_InertialSensor INS_GYRO_FILTER 20 Hz)."""
+filters; AC_ATTITUDE_CONTROL_ANGLE_P 4.5; AP_InertialSensor INS_GYRO_FILTER 20 Hz; AC_PID's
+``D_FF`` and ``PDMX`` 0, off; Copter 4.7's ``ATC_ACC_R/P/Y_MAX`` [deg/s^2],
+:mod:`~recoilctl.design.autopilot.ardupilot_attitude`)."""
 DEFAULTS = {"px4": PX4_DEFAULTS, "ardupilot": AP_DEFAULTS}
 
 
@@ -84,14 +90,18 @@ def parameter_names(autopilot: str, axes: tuple[str, ...]) -> tuple[str, ...]:
 
 
 UNITS = {"att_p": "1/s", "p": "1/(rad/s)", "i": "1/rad", "d": "1/(rad/s^2)", "ff": "1/(rad/s)",
-         "k": "1", "imax": "1", "fltt": "Hz", "flte": "Hz", "fltd": "Hz", "rate_max": "deg/s"}
+         "k": "1", "imax": "1", "fltt": "Hz", "flte": "Hz", "fltd": "Hz", "rate_max": "deg/s",
+         "d_ff": "1/(rad/s^2)", "pdmx": "1", "acc_max": "deg/s^2"}
 WHAT = {"att_p": "{a} angle error -> rate set-point",
         "p": "{a} rate error -> normalised torque", "i": "integral of the {a} rate error",
         "d": "{a} angular acceleration (PX4) / rate-error derivative (ArduPilot)",
         "ff": "{a} rate set-point -> normalised torque", "k": "{a} rate P, I, D together",
         "imax": "{a} integrator limit [normalised torque]",
         "fltt": "{a} rate target low-pass", "flte": "{a} rate error low-pass",
-        "fltd": "{a} derivative low-pass", "rate_max": "{a} rate set-point limit"}
+        "fltd": "{a} derivative low-pass", "rate_max": "{a} rate set-point limit",
+        "d_ff": "{a} rate target derivative -> normalised torque",
+        "pdmx": "{a} limit on P + D [normalised torque] (0: none)",
+        "acc_max": "{a} acceleration limit of the square-root angle controller (0: linear)"}
 
 
 def parameter_unit(name: str) -> tuple[str, str]:

@@ -19,15 +19,12 @@ acceleration :math:`\\alpha_{j-1}` enter the next sample only as
 
 (:math:`w` left out when ``IMU_GYRO_CUTOFF`` disables the biquad, :math:`y = x`; :math:`\\beta`
 left out when D is zero), :math:`s_{j+1} = A s_j + B x_j`, :math:`(y, \\alpha) = C s_j + D x_j`.
-The cascade holds :math:`s` in real modal coordinates (:func:`modal`).
+The cascade holds :math:`s` in real modal coordinates
+(:func:`~recoilctl.design.autopilot.held_map.modal`).
 
 **At the loop rate** :math:`f = f_s / m`, the gyro held at the loop sample's :math:`\\omega_k`
-over its :math:`m` IMU samples and the last one published:
-
-.. math::
-    s_{k+1} = A^m s_k + \\textstyle\\sum_{i<m} A^i B\\, \\omega_k, \\qquad
-    (y, \\alpha)_k = C A^{m-1} s_k + (C \\textstyle\\sum_{i<m-1} A^i B + D)\\, \\omega_k
-    \\qquad (2)
+over its :math:`m` IMU samples and the last one published
+(:func:`~recoilctl.design.autopilot.held_map.held`, its Eq. (1)), Eq. (2) here.
 
 **Rate PID** (``px4_firmware`` Eqs. (4)-(5)), :math:`\\epsilon_k = r_k - y_k`:
 
@@ -45,51 +42,14 @@ apply them (:class:`recoilctl.design.autopilot.cascade.Cascade`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm, logm
 
 from recoilctl.design.autopilot.cascade_settings import px4_names
+from recoilctl.design.autopilot.held_map import RateMap, held, modal, stack
 from recoilctl.design.autopilot.px4_filters import alpha_from_cutoff, lowpass2p_coefficients
 from recoilctl.design.controller import ControllerError
 from recoilctl.ocp.plants.signals import Signal
-
-
-@dataclass(frozen=True)
-class RateMap:
-    """One axis's rate loop at the loop rate, Eqs. (2)-(3), inputs :math:`v = (r, \\omega)`.
-
-    Attributes
-    ----------
-    names : tuple of Signal
-        The states :math:`z`, in order: the gyro chain's modes (:func:`modal`), the integral
-        :math:`i` [normalised torque] if I is non-zero, the filtered yaw torque if
-        ``MC_YAW_TQ_CUTOFF`` is.
-    Phi, Gamma : numpy.ndarray
-        :math:`z_{k+1} = \\Phi z_k + \\Gamma v_k` (``n x n``, ``n x 2``).
-    H, J : numpy.ndarray
-        :math:`\\tau_k = H z_k + J v_k` (``1 x n``, ``1 x 2``) [normalised torque].
-    E, Ev : numpy.ndarray
-        :math:`\\epsilon_k = E z_k + E_v v_k`, the rate error the integrator takes [rad/s].
-    integrator : int or None
-        Index of :math:`i` in :math:`z`, if the axis has an I term.
-    limit : float
-        ``MC_*R_INT_LIM`` [normalised torque].
-    ki_dt : float
-        :math:`K I / f`, the integrator's step per unit rate error [s/rad].
-    """
-
-    names: tuple[Signal, ...]
-    Phi: np.ndarray
-    Gamma: np.ndarray
-    H: np.ndarray
-    J: np.ndarray
-    E: np.ndarray
-    Ev: np.ndarray
-    integrator: int | None
-    limit: float
-    ki_dt: float
 
 
 def gyro_chain(imu_rate_hz: float, gyro_hz: float, dgyro_hz: float, *, derivative: bool
@@ -127,51 +87,6 @@ def gyro_chain(imu_rate_hz: float, gyro_hz: float, dgyro_hz: float, *, derivativ
     big_c = np.vstack((np.hstack((cb, [[0.0]])), np.hstack((a * fs * cb, [[1.0]]))))
     big_d = np.array([[db], [a * fs * db]])
     return big_a, big_b, big_c, big_d
-
-
-def held(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, m: int
-         ) -> tuple[np.ndarray, ...]:
-    """Eq. (2): the IMU-rate system over ``m`` samples of one held input, its output at the
-    last: :math:`(A^m, \\sum_{i<m} A^i B, C A^{m-1}, C \\sum_{i<m-1} A^i B + D)`."""
-    n = a.shape[0]
-    power, acc = np.eye(n), np.zeros((n, 1))
-    for _ in range(m - 1):
-        acc = acc + power @ b
-        power = a @ power
-    return a @ power, acc + power @ b, c @ power, c @ acc + d
-
-
-def modal(phi: np.ndarray, gamma: np.ndarray, c: np.ndarray
-          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple[str, str]]]:
-    """The loop-rate gyro chain of Eq. (2) in real modal coordinates :math:`s = V \\sigma`
-    (a complex pair's real and imaginary parts, a real mode's vector), each state scaled to its
-    share of the published rate :math:`y` [rad/s], or of :math:`\\alpha` [rad/s^2] for a mode
-    that only the acceleration sees: the direct-form states are nearly parallel at a low cutoff
-    (:math:`w_1 \\approx w_2`), which the modal ones are not. Returns
-    :math:`(V^{-1}\\Phi V, V^{-1}\\Gamma, C V)` and the states' names and units."""
-    n = phi.shape[0]
-    if n == 0:
-        return phi, gamma, c, []
-    lam, vec = np.linalg.eig(phi)
-    cols, done = [], set()
-    for j in np.argsort(-np.abs(lam.imag)):
-        if j in done:
-            continue
-        done.add(j)
-        if abs(lam[j].imag) > 1e-12 * max(1.0, abs(lam[j])):
-            cols += [vec[:, j].real, vec[:, j].imag]
-            done.add(int(np.argmin(np.abs(lam - np.conj(lam[j])) + (np.arange(n) == j))))
-        else:
-            cols.append(vec[:, j].real)
-    v = np.array(cols).T
-    names = []
-    for j in range(n):
-        share = c @ v[:, j]
-        row = 0 if abs(share[0]) > 1e-9 * np.max(np.abs(share)) else 1
-        v[:, j] /= share[row]
-        names.append((f"gyro_mode{j + 1}", ("rad/s", "rad/s^2")[row]))
-    inv = np.linalg.inv(v)
-    return inv @ phi @ v, inv @ gamma, c @ v, names
 
 
 def rate_map(axis: str, *, values: dict[str, float], names: dict[str, str],
@@ -239,17 +154,9 @@ def rate_map(axis: str, *, values: dict[str, float], names: dict[str, str],
 
 def px4_rate_loop(values: dict[str, float], axes: tuple[str, ...], imu_rate_hz: float,
                   rate_hz: float) -> tuple[list[RateMap], dict[str, np.ndarray]]:
-    """Every axis's :class:`RateMap`, and together, over :math:`v = (r_1 \\ldots r_n,
-    \\omega_1 \\ldots \\omega_n)`: ``Phi, Gamma, H, J, E, Ev`` (block-diagonal), ``ki_dt`` per
-    axis, and ``F, G``, the continuous equivalent at the loop rate,
-
-    .. math::
-        h \\begin{bmatrix} F & G \\\\ 0 & 0 \\end{bmatrix}
-        = \\log \\begin{bmatrix} \\Phi & \\Gamma \\\\ 0 & I \\end{bmatrix}
-
-    (principal matrix logarithm, :math:`h = 1/f`): held over a sample, :math:`\\dot z = F z +
-    G v` is exactly :math:`z_{k+1} = \\Phi z_k + \\Gamma v_k`, and :math:`\\tau = H z + J v`
-    at the samples.
+    """Every axis's :class:`~recoilctl.design.autopilot.held_map.RateMap`, and together
+    with their continuous equivalent at the loop rate
+    (:func:`~recoilctl.design.autopilot.held_map.stack`).
 
     Raises
     ------
@@ -259,29 +166,5 @@ def px4_rate_loop(values: dict[str, float], axes: tuple[str, ...], imu_rate_hz: 
     """
     maps = [rate_map(a, values=values, names=px4_names(a), imu_rate_hz=imu_rate_hz,
                      rate_hz=rate_hz, yaw=a == "yaw") for a in axes]
-    na, n = len(axes), sum(len(m.names) for m in maps)
-    out = {k: np.zeros(s) for k, s in (("Phi", (n, n)), ("Gamma", (n, 2 * na)),
-                                       ("H", (na, n)), ("J", (na, 2 * na)),
-                                       ("E", (na, n)), ("Ev", (na, 2 * na)))}
-    start = 0
-    for i, m in enumerate(maps):
-        sl, cols = slice(start, start + len(m.names)), [i, na + i]
-        out["Phi"][sl, sl], out["Gamma"][sl][:, cols] = m.Phi, m.Gamma
-        out["H"][i, sl], out["J"][i, cols] = m.H[0], m.J[0]
-        out["E"][i, sl], out["Ev"][i, cols] = m.E[0], m.Ev[0]
-        start += len(m.names)
-    out["ki_dt"] = np.array([m.ki_dt for m in maps])
-    big = np.eye(n + 2 * na)
-    big[:n, :n], big[:n, n:] = out["Phi"], out["Gamma"]
-    log = logm(big) * rate_hz if n else np.zeros_like(big)
-    if np.iscomplexobj(log) and np.max(np.abs(log.imag)) > 1e-9 * max(1.0, np.max(np.abs(log))):
-        raise ControllerError(f"IMU_GYRO_CUTOFF {values['IMU_GYRO_CUTOFF']:g} Hz, "
-                              f"IMU_DGYRO_CUTOFF {values['IMU_DGYRO_CUTOFF']:g} Hz at a "
-                              f"{rate_hz:g} Hz rate loop: the filters' sampled map has no "
-                              "continuous equivalent")
-    log = np.real(log)
-    if n and not np.allclose(expm(log / rate_hz), big, rtol=1e-9, atol=1e-9):
-        raise ControllerError(f"the PX4 rate loop's sampled map at {rate_hz:g} Hz has no "
-                              "accurate continuous equivalent (IMU_GYRO_CUTOFF, IMU_DGYRO_CUTOFF)")
-    out["F"], out["G"] = log[:n, :n], log[:n, n:]
-    return maps, out
+    return maps, stack(maps, rate_hz, f"IMU_GYRO_CUTOFF {values['IMU_GYRO_CUTOFF']:g} Hz, "
+                       f"IMU_DGYRO_CUTOFF {values['IMU_DGYRO_CUTOFF']:g} Hz")

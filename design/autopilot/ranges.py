@@ -9,7 +9,9 @@ enforces, which a value may not (it is refused, naming the parameter and the lim
 ``multicopter_position_control_params.yaml`` @ 3f37953fe9de (``MPC_THR_HOVER`` 0.1..0.8),
 ``mixer_module/motor_params.yaml`` @ 4f0eb72b32a9 (``THR_MDL_FAC`` 0..1); ArduPilot
 ``AC_AttitudeControl_Multi.cpp`` @ 0074fbc97028 (``ATC_RAT_*``), ``AC_AttitudeControl.cpp``
-(``ATC_ANG_*_P`` 3..12), ``AP_InertialSensor`` (``INS_GYRO_FILTER`` 0..256 Hz),
+(``ATC_ANG_*_P`` 3..12; ``ATC_ACC_R/P/Y_MAX`` 0..1800, 0..1800, 0..720 deg/s^2, 4.6's
+``ATC_ACCEL_*_MAX`` ranges in cdeg/s^2 over 100; ``AC_PID.cpp``'s ``PDMX`` and ``D_FF`` without
+an upper bound), ``AP_InertialSensor`` (``INS_GYRO_FILTER`` 0..256 Hz),
 ``AP_MotorsMulticopter.cpp`` @ 024ede5ec79b (``MOT_THST_HOVER`` 0.2..0.8),
 ``AP_Motors_Thrust_Linearization.cpp`` @ 090d76a47a7f (``MOT_THST_EXPO`` -1..1),
 ``FRAME_CLASS``/``FRAME_TYPE`` as integers). A bound the metadata leaves open is ``None``.
@@ -97,7 +99,9 @@ def _ap_ranges() -> dict[str, tuple[float | None, float | None, int]]:
                 f"ATC_RAT_{a}_FF": (0.0, 0.5, REAL32), f"ATC_RAT_{a}_IMAX": (0.0, 1.0, REAL32),
                 f"ATC_RAT_{a}_FLTT": ((1.0, 50.0) if yaw else (5.0, 100.0)) + (REAL32,),
                 f"ATC_RAT_{a}_FLTE": ((0.0, 20.0) if yaw else (0.0, 100.0)) + (REAL32,),
-                f"ATC_RAT_{a}_FLTD": ((5.0, 50.0) if yaw else (5.0, 100.0)) + (REAL32,)}
+                f"ATC_RAT_{a}_FLTD": ((5.0, 50.0) if yaw else (5.0, 100.0)) + (REAL32,),
+                f"ATC_RAT_{a}_D_FF": (0.0, None, REAL32), f"ATC_RAT_{a}_PDMX": (0.0, None, REAL32),
+                f"ATC_ACC_{a[0]}_MAX": (0.0, 720.0 if yaw else 1800.0, REAL32)}
     return out
 
 

@@ -22,8 +22,7 @@ PX4 = {"MC_ROLL_P": 6.5, "MC_ROLLRATE_P": 0.15, "MC_ROLLRATE_I": 0.0, "MC_ROLLRA
        "MC_PITCHRATE_D": 0.0, "MC_YAWRATE_I": 0.0, "IMU_GYRO_CUTOFF": 0.0,
        "MC_YAW_TQ_CUTOFF": 0.0}
 ARDUPILOT = {"ATC_ANG_RLL_P": 4.5, "ATC_RAT_RLL_P": 0.135, "ATC_RAT_RLL_I": 0.0,
-             "ATC_RAT_RLL_D": 0.0, "ATC_RAT_RLL_FF": 0.0, "ATC_RAT_RLL_FLTT": 0.0,
-             "ATC_RAT_RLL_FLTE": 0.0, "ATC_RAT_PIT_I": 0.0, "ATC_RAT_PIT_D": 0.0,
+             "ATC_RAT_RLL_D": 0.0, "ATC_RAT_RLL_FF": 0.0, "ATC_RAT_RLL_FLTE": 0.0, "ATC_RAT_PIT_I": 0.0, "ATC_RAT_PIT_D": 0.0,
              "ATC_RAT_YAW_I": 0.0, "ATC_RAT_YAW_D": 0.0, "INS_GYRO_FILTER": 0.0}
 
 
@@ -54,10 +53,17 @@ def test_hexa_roll_torque_by_hand(autopilot, values, att_p, rate_p, scale):
                    rate_hz=250.0)
     x = op.x.copy()
     x[model.state_index("phi")] = PHI
-    u, _ = ctrl.step(0.0, x, ctrl.initial_internal())
-    # Quaternion error of roll PHI to level: q_e = (cos(PHI/2), -sin(PHI/2), 0, 0), so the
-    # roll error is -2 sin(PHI/2); rate set-point att_p times it, the rate 0.
-    command = rate_p * att_p * (-2.0 * math.sin(PHI / 2))
+    z = ctrl.initial_internal()
+    if autopilot == "px4":
+        # Quaternion error of roll PHI to level: q_e = (cos(PHI/2), -sin(PHI/2), 0, 0), so
+        # the roll error is -2 sin(PHI/2); rate set-point att_p times it, the rate 0.
+        command = rate_p * att_p * (-2.0 * math.sin(PHI / 2))
+    else:
+        # The thrust-vector error of a pure roll is -PHI; the rate loop takes the rate
+        # target of the previous tick, its filter's state here set to it.
+        command = rate_p * att_p * -PHI
+        z[[s.name for s in ctrl.internal_states].index("roll_target_lp")] = att_p * -PHI
+    u, _ = ctrl.step(0.0, x, z)
     p = model.params
     ct, arm = p.k * p.gamma_max, p.arm
     thrust, torque = _wrench(model, u)

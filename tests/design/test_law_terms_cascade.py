@@ -2,10 +2,10 @@
 (attitude P, rate P, I with a limit that is reached, D, FF, K, every filter), the height loop,
 a rate set-point held between attitude-loop samples and, on ``quad3d``, the attitude error and
 the yaw torque low-pass. Each is stepped sample by sample through the Controller interface
-against the equations written out here. ArduPilot: the module docstring's continuous filters
-and integrator integrated by fourth-order Runge-Kutta over each sample with the measurement
-held (a second method for the design's exact zero-order hold), the integrator clamped at the
-sample's end. PX4: the firmware's own recursions at the IMU rate (the gyro biquad, the
+against the equations written out here. ArduPilot: the firmware's own recursions (the
+``INS_GYRO_FILTER`` biquad at the IMU rate on each loop sample's held rate, ``AC_PID``'s target,
+error and derivative alpha filters at the loop rate, the integrator clamped at IMAX, the rate
+target the attitude loop left on the previous tick). PX4: the firmware's own recursions at the IMU rate (the gyro biquad, the
 backward difference of the filtered rate through the D alpha filter, each loop sample's rate
 held over its IMU samples), the integrator's factor, clamp and freeze on the allocation's
 unallocated torque, the yaw torque's alpha filter. The command is mixed through the torque
@@ -28,7 +28,6 @@ from recoilctl.ocp.plants.trim import operating_point
 
 RATE_HZ = 250.0
 DT = 1.0 / RATE_HZ
-SUBSTEPS = 200
 SQRT2 = math.sqrt(2.0)
 HEIGHT = {"kp_z": 2.0, "kd_z": 3.0}
 
@@ -53,23 +52,6 @@ AP_PITCH = {"ATC_ANG_PIT_P": 4.5, "ATC_RAT_PIT_P": 0.135, "ATC_RAT_PIT_I": 0.3,
 
 def wc(hz: float) -> float:
     return 2 * math.pi * hz
-
-
-def rk4(f, s: np.ndarray) -> np.ndarray:
-    """``s' = f(s)`` over one sample."""
-    h = DT / SUBSTEPS
-    for _ in range(SUBSTEPS):
-        k1 = f(s)
-        k2 = f(s + h / 2 * k1)
-        k3 = f(s + h / 2 * k2)
-        k4 = f(s + h * k3)
-        s = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return s
-
-
-def butterworth(y: float, yd: float, u: float, hz: float) -> tuple[float, float]:
-    """y'' = wc^2 (u - y) - sqrt2 wc y' as the pair (y', y'')."""
-    return yd, wc(hz) ** 2 * (u - y) - SQRT2 * wc(hz) * yd
 
 
 IMU_HZ = 2000.0
@@ -120,30 +102,34 @@ class Px4Axis:
 
 
 class ArduPilotAxis:
-    """One ArduPilot rate axis, module docstring: state (gyro lp, its rate, target lp, error
-    lp, derivative lp, integral)."""
+    """One ArduPilot rate axis as the firmware runs it (module docstring); ``s`` is the state
+    the cascade shares with it, the integral."""
 
     def __init__(self, v: dict[str, float]):
         self.v = v
-        self.s = np.zeros(6)
+        self.w1 = self.w2 = self.target = self.err = self.deriv = self.r_prev = 0.0
+        self.s = np.zeros(1)
+        om = math.tan(math.pi * v["GYRO"] / IMU_HZ)
+        c = 1 + SQRT2 * om + om * om
+        self.b = (om * om / c, 2 * om * om / c, om * om / c)
+        self.a = (2 * (om * om - 1) / c, (1 - SQRT2 * om + om * om) / c)
+        self.alpha = {k: DT / (DT + 1 / wc(v[k])) for k in ("FLTT", "FLTE", "FLTD")}
 
     def step(self, r: float, w: float) -> float:
-        v = self.v
-        s = self.s
-        out = (v["P"] * s[3] + v["FF"] * s[2] + v["D"] * wc(v["FLTD"]) * (s[3] - s[4]) + s[5])
-
-        def f(s):
-            ds = np.zeros_like(s)
-            ds[0], ds[1] = butterworth(s[0], s[1], w, v["GYRO"])
-            ds[2] = wc(v["FLTT"]) * (r - s[2])
-            ds[3] = wc(v["FLTE"]) * ((s[2] - s[0]) - s[3])
-            ds[4] = wc(v["FLTD"]) * (s[3] - s[4])
-            ds[5] = v["I"] * s[3]
-            return ds
-
-        self.s = rk4(f, self.s)
-        self.s[5] = min(max(self.s[5], -v["IMAX"]), v["IMAX"])
-        return out
+        """The sample's torque from the rate target ``r`` the attitude loop computes this
+        tick (the rate loop takes the previous tick's) and the held rate ``w``."""
+        v, a = self.v, self.alpha
+        for _ in range(round(IMU_HZ / RATE_HZ)):
+            w0 = w - self.a[0] * self.w1 - self.a[1] * self.w2
+            y = self.b[0] * w0 + self.b[1] * self.w1 + self.b[2] * self.w2
+            self.w2, self.w1 = self.w1, w0
+        self.target += a["FLTT"] * (self.r_prev - self.target)
+        last = self.err
+        self.err += a["FLTE"] * ((self.target - y) - self.err)
+        self.deriv += a["FLTD"] * ((self.err - last) / DT - self.deriv)
+        self.s[0] = min(max(self.s[0] + v["I"] * self.err * DT, -v["IMAX"]), v["IMAX"])
+        self.r_prev = r
+        return v["P"] * self.err + v["D"] * self.deriv + self.s[0] + v["FF"] * self.target
 
 
 def px4_terms(v: dict[str, float], att: str, rate: str, lim: str) -> dict[str, float]:
@@ -187,9 +173,10 @@ def test_planar_pitch_axis_every_term_by_hand(autopilot, values, divider):
         terms = {"ATT": values["ATC_ANG_PIT_P"], "GYRO": values["INS_GYRO_FILTER"],
                  **{k[len("ATC_RAT_PIT_"):]: values[k] for k in values
                     if k.startswith("ATC_RAT_PIT_")}}
-        hand, integral, limit = ArduPilotAxis(terms), 5, terms["IMAX"]
-        shared = list(range(hand.s.size))
-        assert len(names) == hand.s.size + (divider > 1)
+        hand, integral, limit = ArduPilotAxis(terms), 0, terms["IMAX"]
+        shared = [names.index("pitch_integrator")]
+        # the gyro biquad's two modes, the target, error and derivative filters, the integral
+        assert len(names) == 6 + (divider > 1)
     z = ctrl.initial_internal()
     clamped = []
     r = 0.0

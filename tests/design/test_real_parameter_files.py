@@ -102,8 +102,9 @@ def _import(capsys, *argv):
 
 def test_autotuned_x500_imports_with_a_warning_naming_it(capsys):
     """ATC_ANG_PIT_P 21.2236 (display range 3 .. 12) is flown as written: the cascade uses it,
-    one warning line names it; the pitch gains used and the hover parameters read are not
-    among the unused, every other name is."""
+    one warning line names it; the pitch gains used (the square-root controller's
+    acceleration limit among them) and the hover parameters read are not among the unused,
+    every other name is."""
     status, doc = _import(capsys, "ardupilot", X500)
     assert status == 0
     assert doc["warnings"][0] == ("ATC_ANG_PIT_P = 21.2236 is outside the documented ardupilot "
@@ -114,17 +115,19 @@ def test_autotuned_x500_imports_with_a_warning_naming_it(capsys):
     gains = {g["name"]: g["value"] for g in doc["design"]["gains"]}
     assert gains["ATC_ANG_PIT_P"] == 21.2236 and gains["ATC_RAT_PIT_FLTT"] == 21.0
     used = {"ATC_ANG_PIT_P", "ATC_RAT_PIT_P", "ATC_RAT_PIT_I", "ATC_RAT_PIT_D",
-            "ATC_RAT_PIT_FLTD", "ATC_RAT_PIT_FLTT", "MOT_THST_HOVER", "MOT_SPIN_MIN"}
+            "ATC_RAT_PIT_FLTD", "ATC_RAT_PIT_FLTT", "ATC_ACC_P_MAX", "MOT_THST_HOVER",
+            "MOT_SPIN_MIN"}
     names = set(from_ardupilot(X500.read_text()).values)
-    assert doc["ignored"] == sorted(names - used) and len(doc["ignored"]) == 35
+    assert doc["ignored"] == sorted(names - used) and len(doc["ignored"]) == 34
+    assert gains["ATC_ACC_P_MAX"] == 1651.67
     model = build_plant(load_study())
     assert doc["hover"]["implied"] == pytest.approx(1.0 / model.thrust_to_weight, rel=1e-12)
     assert doc["hover"]["file_value"] == 0.2905434 and not doc["hover"]["agrees"]
     assert main(["import", "ardupilot", str(X500)]) == 0
     out = capsys.readouterr().out
     assert "warning: ATC_ANG_PIT_P = 21.2236 is outside" in out
-    assert "35 parameters not used: ATC_ACC_P_MAX, ATC_ACC_R_MAX," in out
-    assert "and 27 more (--json lists them)" in out
+    assert "34 parameters not used: ATC_ACC_R_MAX, ATC_ACC_Y_MAX," in out
+    assert "and 26 more (--json lists them)" in out
 
 
 @pytest.mark.parametrize("path, autopilot", [(X500, "ardupilot"), (TD860, "ardupilot"),

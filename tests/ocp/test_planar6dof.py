@@ -78,14 +78,16 @@ def test_hover_trim_sag_and_thrust_split(tau_motor):
 @settings(max_examples=30, deadline=None)
 @given(x=states, mount=mounts)
 def test_mount_dissipates_exactly_its_damping_power(x, mount):
-    """Rotors off, no recoil: dE/dt = -(c_x dx'^2 + c_y dy'^2 + c_theta (phi' - theta')^2)."""
+    """Rotors off, no recoil: dE/dt = -(c_x dx'^2 + c_y dy'^2 + c_theta (phi' - theta')^2),
+    to the central difference's rounding, eps |E| / H (a stiff mount stores kilojoules)."""
     params = dataclasses.replace(P, tau_motor=0.0, **mount)
     xdot = planar6dof.build(params).xdot(x, np.zeros(2), np.zeros(1))
     rate = along(lambda v: deflection(params, v), x, xdot)
     loss = (params.c_x * rate[0] ** 2 + params.c_y * rate[1] ** 2
             + params.c_theta * (x[11] - x[8]) ** 2)
+    rounding = 10 * np.finfo(float).eps * abs(energy(params, x)) / H
     np.testing.assert_allclose(along(lambda v: energy(params, v), x, xdot), -loss,
-                               atol=1e-6 * (1 + loss))
+                               atol=1e-6 * (1 + loss) + rounding)
 
 
 @settings(max_examples=30, deadline=None)
