@@ -82,6 +82,9 @@ OPTIONS = (
     Option("airframe", "1", "airframe parameters the autopilot mixes for (CA_ROTORn_PX/PY/KM/CT, "
            "CA_ROTOR_COUNT; FRAME_CLASS, FRAME_TYPE); default the plant's own geometry",
            parse_airframe),
+    Option("imu_rate_hz", "Hz", "the gyro's sample rate the firmware filters at, a whole "
+           "multiple of rate_hz (default: rate_hz times the whole number nearest 2000 Hz)",
+           lambda v: number(v, minimum=1e-9)),
 )
 
 
@@ -97,7 +100,8 @@ def settings_from(spec: DesignSpec) -> CascadeSettings:
     return CascadeSettings(autopilot=autopilot,
                            values={k: v for k, v in spec.gains.items() if k in own},
                            attitude_rate_hz=spec.options.get("attitude_rate_hz"),
-                           airframe=spec.options.get("airframe", {}), **height)
+                           airframe=spec.options.get("airframe", {}),
+                           imu_rate_hz=spec.options.get("imu_rate_hz"), **height)
 
 
 def build(spec: DesignSpec) -> Cascade:

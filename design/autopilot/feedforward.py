@@ -15,9 +15,24 @@ so that cascade plus profile issues exactly the MPC's command while the vehicle 
 nominal manoeuvre (the pre-shot lead and the post-shot counter-torque), and its feedback acts
 only on what departs from it (a late trigger, a stronger round). Linear in the deviation, this
 is the same as feeding the manoeuvre's attitude and rate forward as set-points; as a torque
-offset it needs nothing of the autopilot but one addition after the rate controller (PX4: on
-``vehicle_torque_setpoint``; ArduPilot: the motors' ``set_roll/pitch/yaw_ff``), started by the
-same event that fires the shot.
+offset it needs nothing of the autopilot but one addition after the rate controller, started
+by the same event that fires the shot, where the firmware's saturation handling sees it as the
+cascade does (``tests/design/test_cascade_ff_firmware.py`` checks both against the firmware
+references sample by sample):
+
+- **PX4**: to the torque and thrust set-points the rate controller publishes
+  (``vehicle_torque_setpoint``, ``vehicle_thrust_setpoint``, in ``MulticopterRateControl::Run``
+  after the yaw torque's low-pass) before the control allocator, whose status then stops the
+  integrators;
+- **ArduPilot**: to the rate PIDs' outputs before the mixer, the mixer inputs the SystemID
+  mode excites (``AC_AttitudeControl::actuator_roll/pitch/yaw_sysid``, added in
+  ``rate_controller_run`` and reset every loop; ``ArduCopter/mode_systemid.cpp``'s
+  ``MIX_ROLL/PITCH/YAW`` axes), whose saturation flags then stop the integrators.
+
+Neither firmware exposes that addition to parameters or to stock scripting (ArduPilot's Lua
+bindings read offer no mixer input), so the profile is played by a custom build: a patch to
+PX4's rate controller, an ArduPilot flight mode or ``AC_CustomControl`` backend, each playing
+the exported ``.ff.h`` array from the trigger event.
 
 Sample :math:`j` of a profile holds over :math:`[t_s + (j - \\ell)/f, t_s + (j - \\ell + 1)/f)`
 for a trigger commanded at :math:`t_s` with :math:`\\ell` lead samples: moving the trigger

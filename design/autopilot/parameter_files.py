@@ -30,6 +30,7 @@ from typing import Any
 from recoilctl.base.io import read_text
 from recoilctl.base.version import __version__
 from recoilctl.design.autopilot.allocation import AUTOPILOTS, airframe, wrench_matrix
+from recoilctl.design.autopilot.ardupilot_attitude import ACCEL_NAMES
 from recoilctl.design.autopilot.ardupilot_params import from_ardupilot, to_ardupilot
 from recoilctl.design.autopilot.cascade import cascade, feedforward_of
 from recoilctl.design.autopilot.cascade_settings import (CascadeSettings, parameter_names,
@@ -178,10 +179,27 @@ def read_parameters(path: str | Path, autopilot: str) -> ParameterFile:
         from_ardupilot(text, source=str(path))
 
 
+def current_release(values: dict[str, float], own: set[str]
+                    ) -> tuple[dict[str, float], set[str]]:
+    """An ArduPilot file's values under Copter 4.7's names: a 4.6 file's acceleration limits
+    ``ATC_ACCEL_R/P/Y_MAX`` [cdeg/s^2] as ``ATC_ACC_R/P/Y_MAX`` [deg/s^2], the conversion
+    4.7 makes (:data:`~recoilctl.design.autopilot.ardupilot_attitude.ACCEL_NAMES`), where the
+    file has not the new name already; and the old names so read."""
+    (new, _, _), (old, to_deg, _) = ACCEL_NAMES["4.7"], ACCEL_NAMES["4.6"]
+    out, renamed = dict(values), set()
+    for axis in "RPY":
+        if old.format(axis) in values and new.format(axis) in own \
+                and new.format(axis) not in values:
+            out[new.format(axis)] = values[old.format(axis)] * to_deg
+            renamed.add(old.format(axis))
+    return out, renamed
+
+
 def import_parameters(parsed: ParameterFile, model: PlantModel, op: OperatingPoint, *,
                       rate_hz: float) -> tuple[Any, list[str]]:
-    """A ``cascade`` design from a vehicle's parameters: the cascade's own, its airframe's;
-    every other parameter (and another component's) is ignored and listed by name. A value
+    """A ``cascade`` design from a vehicle's parameters: the cascade's own (a Copter 4.6 file's
+    acceleration limits under 4.7's names, :func:`current_release`), its airframe's; every
+    other parameter (and another component's) is ignored and listed by name. A value
     outside a limit the firmware enforces refuses the file; one outside the documented display
     range is used as it is (:func:`~recoilctl.design.autopilot.ranges.range_warnings` says
     which). The height loop, which the files do not carry, is the ``cascade`` kind's default.
@@ -197,9 +215,12 @@ def import_parameters(parsed: ParameterFile, model: PlantModel, op: OperatingPoi
     own = set(parameter_names(autopilot, frame.axes))
     frame_names = [n for n in parsed.values if (n.startswith("CA_ROTOR") if autopilot == "px4"
                                                 else n in ("FRAME_CLASS", "FRAME_TYPE"))]
-    used = {n: v for n, v in parsed.values.items() if n in own}
     check_firmware_limits(parsed.values, autopilot)
-    ignored = sorted(set(parsed.values) - own - set(frame_names)) + list(parsed.other_components)
+    values, renamed = (current_release(parsed.values, own) if autopilot == "ardupilot"
+                       else (parsed.values, set()))
+    used = {n: v for n, v in values.items() if n in own}
+    ignored = sorted(set(parsed.values) - own - set(frame_names) - renamed) + \
+        list(parsed.other_components)
     settings = CascadeSettings(autopilot=autopilot, values=used, **DEFAULT_HEIGHT,
                                airframe={n: parsed.values[n] for n in frame_names})
     try:

@@ -286,3 +286,18 @@ def test_hover_check_through_px4s_thrust_model_by_hand():
     assert hover_comparison({"CA_ROTOR_COUNT": 6}, "px4", hover_fraction=0.4) is None
     with pytest.raises(ParameterRangeError, match="^THR_MDL_FAC = 1.5 is outside 0 .. 1"):
         hover_comparison(values | {"THR_MDL_FAC": 1.5}, "px4", hover_fraction=0.4)
+
+
+def test_a_copter_46_files_acceleration_limits_are_read_under_47s_names(capsys):
+    """Holybro's S500 file (Copter 4.6's ``ATC_ACCEL_*_MAX`` in cdeg/s^2) gives the planar
+    cascade's square-root controller ``ATC_ACC_P_MAX`` = ``ATC_ACCEL_P_MAX`` / 100 deg/s^2,
+    and the old name is read, not ignored; the roll and yaw limits, which a pitch-only
+    cascade does not use, stay ignored under their old names."""
+    status, doc = _import(capsys, "ardupilot", S500)
+    assert status == 0
+    file_values = from_ardupilot(S500.read_text()).values
+    gains = {g["name"]: g["value"] for g in doc["design"]["gains"]}
+    assert gains["ATC_ACC_P_MAX"] == pytest.approx(file_values["ATC_ACCEL_P_MAX"] / 100.0,
+                                                   rel=1e-12)
+    assert "ATC_ACCEL_P_MAX" not in doc["ignored"]
+    assert {"ATC_ACCEL_R_MAX", "ATC_ACCEL_Y_MAX"} <= set(doc["ignored"])
