@@ -43,9 +43,9 @@ with the cascade's parameters (:data:`PX4_VALUES`, :data:`ARDUPILOT_VALUES`, eve
 term non-zero) and the firmware's defaults for every parameter the cascade does not set
 (``MC_YAW_WEIGHT`` 0.4, the rate limits; ArduPilot's input shaping), except where a case
 names its own (:data:`ARDUPILOT_LINEAR` for both, :data:`ARDUPILOT_P_ONLY` for the
-firmware). PX4 is fed the torque the cascade's allocation left unallocated at each sample
-(the allocator status its integrators freeze on); ArduPilot's mixer saturation is not fed
-back.
+firmware). Each firmware is fed the torque the cascade's allocation left unallocated at each
+sample: PX4 as its allocator status, ArduPilot as its mixer's limit flags (an axis with any
+left), which their integrators stop on.
 
 **Agreement** per axis :math:`i` over the :math:`N` samples of a case:
 
@@ -58,6 +58,7 @@ beside the share of samples at which the firmware's integrator is at its limit.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -68,6 +69,7 @@ import casadi as ca
 import numpy as np
 
 from recoilctl.design.autopilot.ardupilot_attitude import RELEASES as ARDUPILOT_RELEASES
+from recoilctl.design.autopilot.ardupilot_filters import FLT_EPSILON
 from recoilctl.design.autopilot.ardupilot_firmware import ArduPilotLoops
 from recoilctl.design.autopilot.cascade import Cascade, cascade
 from recoilctl.design.autopilot.cascade_settings import CascadeSettings
@@ -119,7 +121,7 @@ ARDUPILOT_VALUES: Mapping[str, float] = MappingProxyType({
     "ATC_RAT_PIT_FF": 0.025, "ATC_RAT_PIT_IMAX": 0.05, "ATC_RAT_PIT_FLTT": 22.0,
     "ATC_RAT_PIT_FLTE": 12.0, "ATC_RAT_PIT_FLTD": 28.0,
     "ATC_RAT_YAW_P": 0.2, "ATC_RAT_YAW_I": 0.12, "ATC_RAT_YAW_D": 0.001,
-    "ATC_RAT_YAW_FF": 0.04, "ATC_RAT_YAW_IMAX": 0.025, "ATC_RAT_YAW_FLTT": 15.0,
+    "ATC_RAT_YAW_FF": 0.04, "ATC_RAT_YAW_IMAX": 0.008, "ATC_RAT_YAW_FLTT": 15.0,
     "ATC_RAT_YAW_FLTE": 3.0, "ATC_RAT_YAW_FLTD": 10.0, "INS_GYRO_FILTER": 40.0})
 """The ArduPilot cascade's parameters: every rate-loop term of every axis non-zero and off its
 default, IMAX low enough that the random trajectory holds it on a third of the samples or
@@ -276,7 +278,8 @@ class Flight:
         ``(N, 3)`` the cascade's normalised torque, FRD [1].
     unallocated : numpy.ndarray
         ``(N, 3)`` the torque the cascade's allocation left unallocated, FRD [1] (PX4's
-        allocator status, which the firmware's integrators freeze on).
+        allocator status and ArduPilot's mixer limit flags, which the firmware's integrators
+        stop on).
     """
 
     attitude: np.ndarray
@@ -346,8 +349,7 @@ def fly(case: Case, rate_hz: float, *, model: PlantModel, op: OperatingPoint,
         normalised, _ = ctrl.normalised(k / rate_hz, x, z)
         u, z = ctrl.step(k / rate_hz, x, z)
         torque[k] = signs * normalised[1:]
-        if case.autopilot == "px4":
-            unallocated[k] = signs * ctrl.unallocated(normalised)
+        unallocated[k] = signs * ctrl.unallocated(normalised)
         if step is not None:
             samples = []
             for _ in range(m):
@@ -384,7 +386,8 @@ def ardupilot_torque(flight: Flight, params: Mapping[str, float], *, rate_hz: fl
     torque, at_limit = np.zeros((n, 3)), np.zeros((n, 3), bool)
     for k in range(n):
         torque[k] = loops.step(ned_euler(flight.attitude[k]), frd(flight.gyro[k]),
-                               ned_euler(flight.setpoint[k]))
+                               ned_euler(flight.setpoint[k]),
+                               limits=tuple(np.abs(flight.unallocated[k]) > FLT_EPSILON))
         at_limit[k] = [abs(loops.pids[a].integrator) >= loops.pids[a].gains.imax
                        * (1.0 - AT_LIMIT_TOL) for a in AXES]
     return torque, at_limit
@@ -402,17 +405,19 @@ def compare(case: Case, rate_hz: float, *, model: PlantModel, op: OperatingPoint
     params = {**case.values, **case.firmware}
     rows = []
     for release in RELEASES[case.autopilot]:
-        if case.autopilot == "px4":
-            firmware, at_limit = px4_torque(flight, params, rate_hz=rate_hz,
-                                            attitude_rate_hz=case.attitude_rate_hz,
-                                            release=release)
-        else:
-            firmware, at_limit = ardupilot_torque(flight, params, rate_hz=rate_hz,
-                                                  release=release)
+        held = dataclasses.replace(flight, gyro=np.repeat(flight.gyro[:, -1:],
+                                                          flight.gyro.shape[1], axis=1))
+        (firmware, at_limit), (firmware_held, _) = (
+            px4_torque(f, params, rate_hz=rate_hz, attitude_rate_hz=case.attitude_rate_hz,
+                       release=release) if case.autopilot == "px4" else
+            ardupilot_torque(f, params, rate_hz=rate_hz, release=release)
+            for f in (flight, held))
         rows.append({"autopilot": case.autopilot, "release": release, "case": case.name,
                      "rate_hz": rate_hz, "attitude_rate_hz": case.attitude_rate_hz or rate_hz,
                      "samples": len(firmware),
                      "agreement": dict(zip(AXES, agreement(flight.torque, firmware).tolist())),
+                     "agreement_gyro_held": dict(zip(AXES, agreement(
+                         flight.torque, firmware_held).tolist())),
                      "integrator_at_limit": dict(zip(AXES, at_limit.mean(axis=0).tolist()))})
     return rows
 
@@ -426,7 +431,9 @@ def run(quick: bool = False) -> dict[str, Any]:
         ``vehicle``, ``imu_rate_hz``, ``quick``, ``parameters`` (per autopilot),
         ``seconds`` (wall time [s]) and ``cases``: per autopilot, release, case and rate
         (``rate_hz``, ``attitude_rate_hz`` [Hz]) the ``samples``, the ``agreement`` per axis
-        (Eq. (2) [1]) and the share of samples with the firmware's integrator at its limit per
+        (Eq. (2) [1]), the same with the firmware fed each loop sample's gyro held over its
+        IMU samples as the cascade assumes (``agreement_gyro_held`` [1]: what is left when the
+        gyro's variation between loop samples is taken out) and the share of samples with the firmware's integrator at its limit per
         axis (``integrator_at_limit`` [1]).
     """
     start = time.perf_counter()
@@ -441,10 +448,11 @@ def run(quick: bool = False) -> dict[str, Any]:
 
 
 def format_table(result: dict[str, Any]) -> str:
-    """The cases of :func:`run` as a plain-text table: the agreement per axis [%] and the share
-    of samples with the firmware's integrator at its limit, roll / pitch / yaw [%]."""
+    """The cases of :func:`run` as a plain-text table: the agreement per axis [%], its largest
+    axis with the firmware fed the held gyro [%] and the share of samples with the firmware's
+    integrator at its limit, roll / pitch / yaw [%]."""
     head = (f"{'autopilot':<11}{'release':<9}{'case':<52}{'rate':>8}{'att':>8}{'samples':>9}"
-            f"{'roll':>9}{'pitch':>9}{'yaw':>9}   I at limit r/p/y")
+            f"{'roll':>9}{'pitch':>9}{'yaw':>9}{'held gyro':>11}   I at limit r/p/y")
     lines = [f"cascade against the firmware's loops on the same states ({result['vehicle']}; "
              f"IMU {result['imu_rate_hz']:g} Hz): max |torque difference| per axis, % of the "
              "firmware's peak", head, "-" * len(head)]
@@ -452,8 +460,11 @@ def format_table(result: dict[str, Any]) -> str:
         a, sat = c["agreement"], c["integrator_at_limit"]
         lines.append(f"{c['autopilot']:<11}{c['release']:<9}{c['case']:<52}"
                      f"{c['rate_hz']:>5.0f} Hz{c['attitude_rate_hz']:>5.0f} Hz{c['samples']:>9}"
-                     + "".join(f"{100 * a[x]:>8.1f}%" for x in AXES) + "   "
+                     + "".join(f"{100 * a[x]:>8.1f}%" for x in AXES)
+                     + f"{100 * max(c['agreement_gyro_held'].values()):>10.1g}%   "
                      + "/".join(f"{100 * sat[x]:.0f}" for x in AXES) + " %")
-    lines += ["", "target (issue 25): within 1 % on every axis; "
+    lines += ["", "held gyro: the largest axis with the firmware fed each loop sample's gyro "
+              "held over its IMU samples, as the cascade reads it",
+              "target (issue 25): within 1 % on every axis; "
               f"{result['seconds']:.1f} s"]
     return "\n".join(lines)
