@@ -165,13 +165,19 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_import(args: argparse.Namespace) -> int:
-    # --airframe: the plant is the file's own vehicle, a multirotor of its rotor layout.
-    study = _noted(vehicle_study(args.file, args.study, tuple(args.set))) if args.airframe \
+    # --airframe: the plant is the file's own vehicle, a multirotor of its rotor layout; its
+    # notes are printed but for the hover check, which the report's own hover line says.
+    study = vehicle_study(args.file, args.study, tuple(args.set)) if args.airframe \
         else _study(args)
     try:
         report = import_verb(study, args.autopilot, args.file)
     except ExportError as err:
         raise StudyError(str(err)) from None
+    if args.airframe:
+        hover = report["hover"]["line"] if report["hover"] else None
+        for note in study.plant.notes:
+            if note != hover:
+                print(f"recoilctl: {note}", file=sys.stderr)
     return _emit(args, report, lambda: text.imported(report, args.autopilot))
 
 

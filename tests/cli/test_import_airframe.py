@@ -43,6 +43,10 @@ def test_each_real_file_builds_its_plant_and_a_baseline(name, capsys):
         assert "UNSTABLE at trim: poles " in first and f"{round(re, 3):g}" in first
     if name.endswith("X500v2-bdshot.param"):
         assert "has no FRAME_CLASS: the plant keeps the study's multirotor layout" in err
+    if doc["hover"] is not None:
+        # the hover check is said once, on the report's own line
+        assert (out + err).count(doc["hover"]["line"]) == 1
+        assert f"hover: {doc['hover']['line']}" in out
 
 
 def test_without_airframe_the_studys_plant_is_kept(capsys):
