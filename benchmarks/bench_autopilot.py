@@ -2,17 +2,23 @@
 (issue 25): the same state sequence and the same parameters through both, and the normalised
 torque they command compared sample by sample.
 
-**Vehicle and sequences.** A quad-x ``multirotor`` (its default parameters, motor lag) at hover,
+**Vehicle and sequences.** A quad-x ``multirotor`` (:data:`VEHICLE`: its default parameters,
+motor lag, the launcher off every axis so that a kick turns all three) at hover,
 its state at every rate-loop sample :math:`t_k = k / f` and its raw body rate at every IMU
-sample (:data:`IMU_RATE_HZ`), from one of three flights (:data:`CASES`):
+sample (:data:`IMU_RATE_HZ`), from one of four flights (:data:`CASES`):
 
 * ``closed``: the cascade flies the nonlinear plant (fourth-order Runge-Kutta at the IMU rate,
   the plant's inputs held over each loop sample) through an attitude set-point step at
   :data:`STEP_AT_S`;
+* ``kick``: the same at a level set-point, kicked by a recoil impulse between two IMU samples
+  (:data:`KICK_AT_S`, :func:`kick_jump`): the firmware filters the jump from the next IMU
+  sample on, the cascade sees it at its next loop sample as if it had come a loop period
+  earlier;
 * ``held``: the vehicle held level and at rest while the set-point steps to an attitude, so
   that an attitude loop reduced to its P gain hands the rate loop a rate set-point step;
-* ``random``: Z-Y-X Euler angles that are sums of sines (:func:`random_attitude`, seeded),
-  body rates their exact kinematics, the set-point level: the integrators saturate.
+* ``random``: Z-Y-X Euler angles that are sums of sines, seeded, body rates their exact
+  kinematics (:func:`~recoilctl.benchmarks.autopilot_states.random_attitude`), the set-point
+  level: the integrators saturate.
 
 PX4's releases differ only where the set-point moves (v1.18's reference model), ArduPilot's
 only in the attitude controller's shaping, which its P-only cases leave out.
@@ -68,6 +74,7 @@ from typing import Any, Mapping
 import casadi as ca
 import numpy as np
 
+from recoilctl.benchmarks.autopilot_states import frd, frd_quaternion, ned_euler, random_attitude
 from recoilctl.design.autopilot.ardupilot_attitude import RELEASES as ARDUPILOT_RELEASES
 from recoilctl.design.autopilot.ardupilot_filters import FLT_EPSILON
 from recoilctl.design.autopilot.ardupilot_firmware import ArduPilotLoops
@@ -78,6 +85,7 @@ from recoilctl.design.evaluator import Evaluator
 from recoilctl.ocp.plants.model import PlantModel
 from recoilctl.ocp.plants.multirotor import MultirotorParams, build
 from recoilctl.ocp.plants.trim import OperatingPoint, operating_point
+from recoilctl.study import load_study
 
 AXES = ("roll", "pitch", "yaw")
 IMU_RATE_HZ = 2000.0
@@ -88,15 +96,13 @@ RELEASES = {"px4": tuple(PX4_RELEASES), "ardupilot": tuple(ARDUPILOT_RELEASES)}
 STEP_AT_S = 0.02
 """When the set-point steps [s]; level before (so that v1.18's reference model starts at rest
 at hover rather than snapping onto the step)."""
-SEED = 25
-RANDOM_RMS = (0.2, 0.2, 0.3)
-"""RMS of the random roll, pitch and yaw [rad]."""
-RANDOM_BAND_HZ = (0.5, 6.0)
-"""Frequencies of the random angles' sines, drawn log-uniform [Hz]; each sine's amplitude is
-inversely proportional to its frequency, so that each adds the same rate."""
-RANDOM_SINES = 8
-RANDOM_RAMP_S = 0.25
-"""The random angles fade in over this long from rest (a smoothstep) [s]."""
+VEHICLE = MultirotorParams(frame="quad-x", launcher_position=(0.06, 0.04, -0.05),
+                           launcher_direction=(1.0, 0.3, 0.2))
+"""The benchmark's vehicle: the default quad-x, its launcher moved off the centre of mass and
+turned so that the recoil turns it about every axis [m], [1]."""
+KICK_AT_S = 0.05125
+"""When the ``kick`` flight's recoil comes [s]: after IMU sample 102 and before 103, off
+both loop rates' grids (12.8 and 20.5 samples)."""
 AT_LIMIT_TOL = 1e-9
 """An integrator within this fraction of its limit is at it [1]."""
 
@@ -152,7 +158,7 @@ class Case:
     autopilot : str
         ``"px4"`` or ``"ardupilot"``.
     flight : str
-        ``"closed"``, ``"held"`` or ``"random"``.
+        ``"closed"``, ``"kick"``, ``"held"`` or ``"random"``.
     seconds, quick_seconds : float
         Its length in the full and the quick run [s].
     setpoint : tuple of float
@@ -179,6 +185,7 @@ class Case:
 
 CASES = (
     Case("attitude set-point step", "px4", "closed", 0.5, 0.25, STEP, values=PX4_VALUES),
+    Case("recoil kick between IMU samples", "px4", "kick", 0.3, 0.15, values=PX4_VALUES),
     Case("random, integrators saturating", "px4", "random", 4.0, 1.5, values=PX4_VALUES),
     Case("random, attitude loop at 50 Hz", "px4", "random", 4.0, 1.5, attitude_rate_hz=50.0,
          values=PX4_VALUES),
@@ -186,80 +193,12 @@ CASES = (
          values=ARDUPILOT_LINEAR, firmware=ARDUPILOT_P_ONLY),
     Case("random, integrator at IMAX (attitude P only)", "ardupilot", "random", 4.0, 1.5,
          values=ARDUPILOT_LINEAR, firmware=ARDUPILOT_P_ONLY),
+    Case("recoil kick between IMU samples", "ardupilot", "kick", 0.3, 0.15,
+         values=ARDUPILOT_VALUES),
     Case("attitude set-point step (firmware's attitude loop)", "ardupilot", "closed", 0.5,
          0.25, STEP, values=ARDUPILOT_VALUES),
 )
 """The benchmark's cases, each run at every rate of :data:`RATES_HZ`."""
-
-
-def plant_quaternion(euler: np.ndarray) -> np.ndarray:
-    """The Hamilton quaternion :math:`(w, x, y, z)` of :math:`R_z(\\psi) R_y(\\theta)
-    R_x(\\phi)` (``euler`` = roll, pitch, yaw [rad])."""
-    c, s = np.cos(np.asarray(euler, float) / 2), np.sin(np.asarray(euler, float) / 2)
-    return np.array([c[0] * c[1] * c[2] + s[0] * s[1] * s[2],
-                     s[0] * c[1] * c[2] - c[0] * s[1] * s[2],
-                     c[0] * s[1] * c[2] + s[0] * c[1] * s[2],
-                     c[0] * c[1] * s[2] - s[0] * s[1] * c[2]])
-
-
-def frd_quaternion(euler: np.ndarray) -> np.ndarray:
-    """PX4's attitude, FRD body to NED earth, of the plant's Z-Y-X angles [rad], Eq. (1)."""
-    return plant_quaternion(euler) * np.array([1.0, 1.0, -1.0, -1.0])
-
-
-def ned_euler(euler: np.ndarray) -> np.ndarray:
-    """ArduPilot's 3-2-1 Euler angles [rad] of the plant's Z-Y-X angles, Eq. (1)."""
-    return np.asarray(euler, float) * np.array([1.0, -1.0, -1.0])
-
-
-def frd(vector: np.ndarray) -> np.ndarray:
-    """A body vector (or the rows of an ``(n, 3)`` array) from FLU to FRD axes, :math:`T v`."""
-    return np.asarray(vector, float) * np.array([1.0, -1.0, -1.0])
-
-
-def _smoothstep(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:math:`3 s^2 - 2 s^3` of :math:`s = t / T` clipped to [0, 1], and its time derivative."""
-    s = np.clip(t / RANDOM_RAMP_S, 0.0, 1.0)
-    inside = (t > 0.0) & (t < RANDOM_RAMP_S)
-    return 3 * s**2 - 2 * s**3, np.where(inside, 6 * s * (1 - s) / RANDOM_RAMP_S, 0.0)
-
-
-def random_attitude(t: np.ndarray, *, seed: int = SEED,
-                    rms: tuple[float, float, float] = RANDOM_RMS
-                    ) -> tuple[np.ndarray, np.ndarray]:
-    """Random Z-Y-X angles and their body rates at the times ``t`` [s].
-
-    Each angle is :math:`\\eta(t) = w(t) \\sum_j a_j \\sin(2\\pi f_j t + \\varphi_j)` over
-    :data:`RANDOM_SINES` sines (:data:`RANDOM_BAND_HZ`, :math:`a_j \\propto 1/f_j` scaled to the
-    axis's ``rms`` [rad]) and :math:`w` the smoothstep of :data:`RANDOM_RAMP_S` (zero before
-    :math:`t = 0`); the body rates are the exact kinematics of the Euler rates,
-
-    .. math::
-        \\omega = \\begin{pmatrix} \\dot\\phi - \\sin\\theta\\,\\dot\\psi \\\\
-        \\cos\\phi\\,\\dot\\theta + \\sin\\phi\\cos\\theta\\,\\dot\\psi \\\\
-        -\\sin\\phi\\,\\dot\\theta + \\cos\\phi\\cos\\theta\\,\\dot\\psi \\end{pmatrix}
-
-    Returns
-    -------
-    tuple of numpy.ndarray
-        ``(N, 3)`` angles [rad] and ``(N, 3)`` body rates (FLU) [rad/s].
-    """
-    rng = np.random.default_rng(seed)
-    low, high = np.log(RANDOM_BAND_HZ)
-    omega = 2 * np.pi * np.exp(rng.uniform(low, high, (3, RANDOM_SINES)))
-    phase = rng.uniform(0.0, 2 * np.pi, (3, RANDOM_SINES))
-    a = 1.0 / omega
-    a *= np.asarray(rms)[:, None] / np.sqrt(0.5 * np.sum(a**2, axis=1, keepdims=True))
-    arg = omega[:, :, None] * np.asarray(t, float)[None, None, :] + phase[:, :, None]
-    sines = np.sum(a[:, :, None] * np.sin(arg), axis=1)
-    rates = np.sum((a * omega)[:, :, None] * np.cos(arg), axis=1)
-    w, w_dot = _smoothstep(np.asarray(t, float))
-    eta, eta_dot = w * sines, w_dot * sines + w * rates
-    phi, theta = eta[0], eta[1]
-    body = np.array([eta_dot[0] - np.sin(theta) * eta_dot[2],
-                     np.cos(phi) * eta_dot[1] + np.sin(phi) * np.cos(theta) * eta_dot[2],
-                     -np.sin(phi) * eta_dot[1] + np.cos(phi) * np.cos(theta) * eta_dot[2]])
-    return eta.T, body.T
 
 
 @dataclass(frozen=True)
@@ -303,6 +242,18 @@ def _rk4(model: PlantModel, h: float) -> Evaluator:
     return Evaluator(ca.Function("rk4", [x, u], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)]))
 
 
+def kick_jump(model: PlantModel, op: OperatingPoint) -> np.ndarray:
+    """The state's jump [state units] under the default study's recoil (the thesis's pistol,
+    1.32 N s over 0.59 ms, about one IMU sample) taken as an instantaneous impulse :math:`J`
+    through the plant's disturbance input along the launcher's line,
+    :math:`\\Delta x = (\\partial f / \\partial d)\\, J` at hover."""
+    x, u, d = (ca.SX.sym(n, k) for n, k in (("x", model.nx), ("u", model.nu),
+                                            ("d", model.nd)))
+    jac = ca.Function("recoil_input", [x, u, d], [ca.jacobian(model.f(x, u, d, model.p), d)])
+    impulse = load_study(None, ()).launcher.pulse.impulse
+    return np.asarray(jac(op.x, op.u, np.zeros(model.nd)), float)[:, 0] * impulse
+
+
 def _setpoints(case: Case, n: int, rate_hz: float) -> np.ndarray:
     out = np.zeros((n, 3))
     if case.setpoint is not None:
@@ -338,7 +289,10 @@ def fly(case: Case, rate_hz: float, *, model: PlantModel, op: OperatingPoint,
         attitude, gyro = angles[m - 1::m], rates.reshape(n, m, 3)
     elif case.flight == "held":
         attitude, gyro = np.tile(x[attitude_ix], (n, 1)), np.tile(x[rate_ix], (n, m, 1))
-    step = _rk4(model, 1.0 / IMU_RATE_HZ) if case.flight == "closed" else None
+    step = _rk4(model, 1.0 / IMU_RATE_HZ) if case.flight in ("closed", "kick") else None
+    kick = round(KICK_AT_S * IMU_RATE_HZ) if case.flight == "kick" else -1
+    jump = kick_jump(model, op) if case.flight == "kick" else None
+    imu = 0
     samples = [x[rate_ix]] * m
     for k in range(n):
         if step is None:
@@ -353,7 +307,10 @@ def fly(case: Case, rate_hz: float, *, model: PlantModel, op: OperatingPoint,
         if step is not None:
             samples = []
             for _ in range(m):
-                x = step(x, u)[0]
+                x = np.asarray(step(x, u)[0], float).ravel()
+                imu += 1
+                if imu == kick:
+                    x = x + jump
                 samples.append(x[rate_ix])
     return Flight(attitude, gyro, setpoint, torque, unallocated)
 
@@ -437,11 +394,12 @@ def run(quick: bool = False) -> dict[str, Any]:
         axis (``integrator_at_limit`` [1]).
     """
     start = time.perf_counter()
-    model = build(MultirotorParams(frame="quad-x"))
+    model = build(VEHICLE)
     op = operating_point(model)
     rows = [row for case in CASES for rate in RATES_HZ
             for row in compare(case, rate, model=model, op=op, quick=quick)]
-    return {"vehicle": "multirotor quad-x (default parameters, motor lag), hover",
+    return {"vehicle": "multirotor quad-x (default parameters, motor lag, launcher off-axis), "
+                       "hover",
             "imu_rate_hz": IMU_RATE_HZ, "quick": quick,
             "parameters": {"px4": dict(PX4_VALUES), "ardupilot": dict(ARDUPILOT_VALUES)},
             "seconds": time.perf_counter() - start, "cases": rows}

@@ -16,7 +16,7 @@ import pytest
 from recoilctl.benchmarks import bench_autopilot as bench
 from recoilctl.benchmarks.verb import BENCHMARKS
 from recoilctl.design.autopilot.ardupilot_rotations import from_euler, to_euler
-from recoilctl.ocp.plants.multirotor import MultirotorParams, build
+from recoilctl.ocp.plants.multirotor import build
 from recoilctl.ocp.plants.quad3d import rotation_zyx
 from recoilctl.ocp.plants.trim import operating_point
 
@@ -112,7 +112,7 @@ SAME_LAW = {"MC_YAW_WEIGHT": 1.0,
 
 @pytest.fixture(scope="module")
 def plant():
-    model = build(MultirotorParams(frame="quad-x"))
+    model = build(bench.VEHICLE)
     return model, operating_point(model)
 
 
