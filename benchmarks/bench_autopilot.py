@@ -390,8 +390,8 @@ def run(quick: bool = False) -> dict[str, Any]:
         (``rate_hz``, ``attitude_rate_hz`` [Hz]) the ``samples``, the ``agreement`` per axis
         (Eq. (2) [1]), the same with the firmware fed each loop sample's gyro held over its
         IMU samples as the cascade assumes (``agreement_gyro_held`` [1]: what is left when the
-        gyro's variation between loop samples is taken out) and the share of samples with the firmware's integrator at its limit per
-        axis (``integrator_at_limit`` [1]).
+        gyro's variation between loop samples is taken out) and the share of samples with the
+        firmware's integrator at its limit per axis (``integrator_at_limit`` [1]).
     """
     start = time.perf_counter()
     model = build(VEHICLE)

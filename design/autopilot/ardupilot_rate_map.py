@@ -103,14 +103,15 @@ def rate_map(axis: str, *, values: dict[str, float], imu_rate_hz: float,
                               "continuous model here")
     dt = 1.0 / rate_hz
     a_t, a_e, a_d = (lowpass_alpha(dt, c) for c in (fltt, flte, fltd))
-    m = int(round(imu_rate_hz / rate_hz))
-    phi_g, gam_g, c_g, d_g = held(*biquad_chain(imu_rate_hz, values["INS_GYRO_FILTER"]), m)
+    per_sample = int(round(imu_rate_hz / rate_hz))
+    phi_g, gam_g, c_g, d_g = held(*biquad_chain(imu_rate_hz, values["INS_GYRO_FILTER"]),
+                                  per_sample)
     phi_g, gam_g, c_g, chain = modal(phi_g, gam_g, c_g)
     ng = phi_g.shape[0]
     s = ca.SX.sym("s", ng)
     target = ca.SX.sym("target")
     r, w = ca.SX.sym("r"), ca.SX.sym("w")
-    signals = [(n, u) for n, u in chain] + [("target_lp", "rad/s")]
+    signals = list(chain) + [("target_lp", "rad/s")]
     states = [s, target]
     g = ca.mtimes(ca.DM(c_g), s) + float(d_g[0, 0]) * w if ng else w
     if flte > 0.0:
@@ -143,7 +144,8 @@ def rate_map(axis: str, *, values: dict[str, float], imu_rate_hz: float,
     z, v = ca.vertcat(*states), ca.vertcat(r, w)
     rows = ca.Function("rows", [z, v], [ca.jacobian(f, x) for f in (ca.vertcat(*nxt), out, e, pd)
                                         for x in (z, v)])
-    phi, gamma, h, j, e_z, e_v, pd_z, pd_v = (np.asarray(m, float) for m in rows(np.zeros(z.numel()), np.zeros(2)))
+    phi, gamma, h, j, e_z, e_v, pd_z, pd_v = (
+        np.asarray(block, float) for block in rows(np.zeros(z.numel()), np.zeros(2)))
     limit = values[names["pdmx"]]
     return RateMap(names=tuple(Signal(f"{axis}_{n}", u, f"{axis} {n.replace('_', ' ')}")
                                for n, u in signals),

@@ -65,8 +65,8 @@ def test_cascade_equals_the_firmware_reference_with_the_gyro_held(rate_hz):
     """Random attitudes and rates that saturate every integrator at IMAX, cut roll's P + D at
     PDMX and leave the square-root controller's linear zone: the cascade's torque (FRD) equals
     :class:`ArduPilotLoops` (4.7, 2 kHz IMU, each loop sample's rate held over its IMU
-    samples) to 1e-9 at every sample, from rest; the allocation never saturates, so neither stops its
-    integrators on it."""
+    samples) to 1e-9 at every sample, from rest; the allocation never saturates, so neither
+    stops its integrators on it."""
     n, m = 400, round(2000.0 / rate_hz)
     rng = np.random.default_rng(7)
     t = np.arange(n) / rate_hz
