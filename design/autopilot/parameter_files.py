@@ -6,8 +6,9 @@ A ``cascade``/``cascade-ff`` design of an autopilot exports its own parameters u
 other design with an attitude block (pid, pd, lqr, place, and a cascade of the other autopilot)
 is mapped into the autopilot's cascade first (:mod:`recoilctl.design.autopilot.mapping`), and
 what the mapping could not match is recorded. The files hold only what the design sets: the
-attitude and rate-loop parameters, their filters, and the airframe the normalisation assumes
-(PX4 ``CA_ROTOR*``, ArduPilot ``FRAME_CLASS``/``FRAME_TYPE``). Every value is checked
+attitude and rate-loop parameters, their filters, the rate loop's rate (:data:`LOOP_RATE`)
+and the airframe the normalisation assumes (PX4 ``CA_ROTOR*``, ArduPilot
+``FRAME_CLASS``/``FRAME_TYPE``). Every value is checked
 against the autopilot's ranges (:mod:`recoilctl.design.autopilot.ranges`): one outside a
 limit the firmware enforces is refused, one outside the ground station's documented display
 range is written (or read) as it is, with one warning line naming it, the value and the range.
@@ -93,10 +94,18 @@ def cascade_settings(table: GainTable, model: PlantModel, op: OperatingPoint, au
     return settings, extra["mapping"]["residual"]
 
 
-def file_values(settings: CascadeSettings, model: PlantModel) -> dict[str, float]:
-    """Every parameter a cascade sets, airframe included, in file order."""
+LOOP_RATE = {"px4": "IMU_GYRO_RATEMAX", "ardupilot": "SCHED_LOOP_RATE"}
+"""The parameter that sets each autopilot's rate-loop rate [Hz]: PX4's gyro publication rate,
+on which the rate controller runs (``imu_gyro_parameters.yaml`` @ 00623da7b49e, default 400);
+ArduPilot's main loop (``AP_Scheduler``, Copter's default 400)."""
+
+
+def file_values(settings: CascadeSettings, model: PlantModel, rate_hz: float
+                ) -> dict[str, float]:
+    """Every parameter a cascade at ``rate_hz`` [Hz] sets, its loop rate (:data:`LOOP_RATE`)
+    and airframe included, in file order."""
     frame = airframe(model)
-    values = settings.full(frame.axes)
+    values = settings.full(frame.axes) | {LOOP_RATE[settings.autopilot]: round(rate_hz)}
     if settings.autopilot == "px4":
         return values | frame.px4_parameters() | dict(settings.airframe)
     return values | {"FRAME_CLASS": frame.ardupilot_frame[0],
@@ -117,7 +126,7 @@ def export_design(name: str, table: GainTable, model: PlantModel, op: OperatingP
         settings, residual = cascade_settings(table, model, op, autopilot)
     except ControllerError as err:
         raise ExportError(str(err)) from None
-    values = file_values(settings, model)
+    values = file_values(settings, model, table.rate_hz)
     check_firmware_limits(values, autopilot)
     warnings = range_warnings(values, autopilot)
     header = "\n".join([f"{name}: {table.kind} design as the {autopilot} cascade, plant "
@@ -179,6 +188,24 @@ def read_parameters(path: str | Path, autopilot: str) -> ParameterFile:
         from_ardupilot(text, source=str(path))
 
 
+def loop_rate_check(values: dict[str, float], autopilot: str, rate_hz: float
+                    ) -> dict[str, Any] | None:
+    """A vehicle file's rate-loop rate (:data:`LOOP_RATE`) against the cascade's ``rate_hz``
+    [Hz]: ``parameter``, ``file_value``, ``design_value`` [Hz], ``agrees`` and a ``line``
+    saying so; ``None`` for a file without it."""
+    name = LOOP_RATE[autopilot]
+    if name not in values:
+        return None
+    value = float(values[name])
+    agrees = abs(value - rate_hz) < 1e-9 * rate_hz
+    line = (f"{name} = {value:g} Hz, the cascade's rate loop" if agrees else
+            f"{name} = {value:g} Hz in the file, but the cascade runs its rate loop at "
+            f"{rate_hz:g} Hz (the study's controller.rate_hz): the vehicle's filters and "
+            "integrators step at another rate")
+    return {"parameter": name, "file_value": value, "design_value": rate_hz,
+            "agrees": agrees, "line": line}
+
+
 def current_release(values: dict[str, float], own: set[str]
                     ) -> tuple[dict[str, float], set[str]]:
     """An ArduPilot file's values under Copter 4.7's names: a 4.6 file's acceleration limits
@@ -199,7 +226,8 @@ def import_parameters(parsed: ParameterFile, model: PlantModel, op: OperatingPoi
                       rate_hz: float) -> tuple[Any, list[str]]:
     """A ``cascade`` design from a vehicle's parameters: the cascade's own (a Copter 4.6 file's
     acceleration limits under 4.7's names, :func:`current_release`), its airframe's; every
-    other parameter (and another component's) is ignored and listed by name. A value
+    other parameter (and another component's) but the loop rate (:func:`loop_rate_check`) is
+    ignored and listed by name. A value
     outside a limit the firmware enforces refuses the file; one outside the documented display
     range is used as it is (:func:`~recoilctl.design.autopilot.ranges.range_warnings` says
     which). The height loop, which the files do not carry, is the ``cascade`` kind's default.
@@ -219,8 +247,8 @@ def import_parameters(parsed: ParameterFile, model: PlantModel, op: OperatingPoi
     values, renamed = (current_release(parsed.values, own) if autopilot == "ardupilot"
                        else (parsed.values, set()))
     used = {n: v for n, v in values.items() if n in own}
-    ignored = sorted(set(parsed.values) - own - set(frame_names) - renamed) + \
-        list(parsed.other_components)
+    ignored = sorted(set(parsed.values) - own - set(frame_names) - renamed
+                     - {LOOP_RATE[autopilot]}) + list(parsed.other_components)
     settings = CascadeSettings(autopilot=autopilot, values=used, **DEFAULT_HEIGHT,
                                airframe={n: parsed.values[n] for n in frame_names})
     try:

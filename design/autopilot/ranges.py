@@ -4,7 +4,8 @@ enforces, which a value may not (it is refused, naming the parameter and the lim
 
 **Display ranges** are the parameter metadata of the versions read (PX4-Autopilot
 ``mc_att_control_params.yaml`` @ 29b5fbefb1a9, ``mc_rate_control_params.yaml`` @ 0227117ffe33,
-``imu_gyro_parameters.yaml`` @ 00623da7b49e, ``control_allocator/module.yaml`` @ 00f285ea45e2
+``imu_gyro_parameters.yaml`` @ 00623da7b49e (``IMU_GYRO_RATEMAX`` 100..2000 Hz, the rate
+loop's rate), ``control_allocator/module.yaml`` @ 00f285ea45e2
 (``CA_ROTORn_CT`` 0..100, positions and axis components -100..100, ``KM`` -1..1),
 ``multicopter_position_control_params.yaml`` @ 3f37953fe9de (``MPC_THR_HOVER`` 0.1..0.8),
 ``mixer_module/motor_params.yaml`` @ 4f0eb72b32a9 (``THR_MDL_FAC`` 0..1); ArduPilot
@@ -36,7 +37,11 @@ a value, so that a file outside them does not say what the vehicle flies:
   ``0 < factor <= 1`` (``src/lib/mixer_module/functions/FunctionMotors.hpp`` @ 2a26f9a61f2d);
 - ArduPilot ``MOT_THST_EXPO`` -1..1: ``constrain_float(curve_expo, -1.0, 1.0)`` wherever the
   thrust curve is applied (``libraries/AP_Motors/AP_Motors_Thrust_Linearization.cpp``
-  @ 090d76a47a7f).
+  @ 090d76a47a7f);
+- ArduPilot ``SCHED_LOOP_RATE`` 50..2000 Hz: the scheduler's constructor clamps it ("only
+  allow 50 to 2000 Hz", ``libraries/AP_Scheduler/AP_Scheduler.cpp``, read by search id without
+  a commit; its display values 50..400 Hz, "values over 400 are considered highly
+  experimental").
 
 Every other parameter the project reads is stored as written, and in the sources read the
 attitude and rate controllers take their gains and filter frequencies as stored. An ArduPilot
@@ -75,7 +80,8 @@ def _px4_ranges() -> dict[str, tuple[float | None, float | None, int]]:
         "MC_YAW_TQ_CUTOFF": (0.0, 10.0, REAL32), "MC_YAW_WEIGHT": (0.0, 1.0, REAL32),
         "MC_ROLLRATE_MAX": (0.0, 1800.0, REAL32), "MC_PITCHRATE_MAX": (0.0, 1800.0, REAL32),
         "MC_YAWRATE_MAX": (0.0, 1800.0, REAL32), "CA_ROTOR_COUNT": (0, 12, INT32),
-        "MPC_THR_HOVER": (0.1, 0.8, REAL32), "THR_MDL_FAC": (0.0, 1.0, REAL32)}
+        "MPC_THR_HOVER": (0.1, 0.8, REAL32), "THR_MDL_FAC": (0.0, 1.0, REAL32),
+        "IMU_GYRO_RATEMAX": (100, 2000, INT32)}
     for axis in ("ROLL", "PITCH", "YAW"):
         out[f"MC_{axis}RATE_I"] = (0.0, None, REAL32)
         out[f"MC_{axis}RATE_FF"] = (0.0, None, REAL32)
@@ -89,7 +95,7 @@ def _ap_ranges() -> dict[str, tuple[float | None, float | None, int]]:
     out: dict[str, tuple[float | None, float | None, int]] = {
         "INS_GYRO_FILTER": (0.0, 256.0, REAL32), "FRAME_CLASS": (0, 17, INT32),
         "FRAME_TYPE": (0, 19, INT32), "MOT_THST_HOVER": (0.2, 0.8, REAL32),
-        "MOT_THST_EXPO": (-1.0, 1.0, REAL32)}
+        "MOT_THST_EXPO": (-1.0, 1.0, REAL32), "SCHED_LOOP_RATE": (50, 400, INT32)}
     for a in ("RLL", "PIT", "YAW"):
         out[f"ATC_ANG_{a}_P"] = (3.0, 12.0, REAL32)
         yaw = a == "YAW"
@@ -119,7 +125,8 @@ FIRMWARE_LIMITS: dict[str, dict[str, tuple[float, float, str]]] = {
     "px4": {"CA_ROTOR_COUNT": (0, 12, "ActuatorEffectivenessRotors.cpp uses at most 12"),
             "MPC_THR_HOVER": (0.1, 0.9, "PositionControl::setHoverThrust constrains it"),
             "THR_MDL_FAC": (0.0, 1.0, "FunctionMotors applies it only within")},
-    "ardupilot": {"MOT_THST_EXPO": (-1.0, 1.0, "AP_Motors constrains it")}}
+    "ardupilot": {"MOT_THST_EXPO": (-1.0, 1.0, "AP_Motors constrains it"),
+                  "SCHED_LOOP_RATE": (50, 2000, "AP_Scheduler constrains it")}}
 """Per autopilot, the parameters the firmware bounds: ``(min, max, what it does)`` (module
 docstring for the sources)."""
 

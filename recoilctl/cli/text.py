@@ -306,6 +306,8 @@ def imported(report: dict[str, Any], autopilot: str) -> None:
         print(f"warning: {warning}")
     if report["hover"] is not None:
         print(f"hover: {report['hover']['line']}")
+    if report["loop_rate"] is not None:
+        print(f"loop rate: {report['loop_rate']['line']}")
     ignored = report["ignored"]
     if ignored:
         more = len(ignored) - IGNORED_SHOWN

@@ -15,8 +15,8 @@ import numpy as np
 from recoilctl.base.io import write_atomic
 from recoilctl.design.autopilot.cascade_kind import DEFAULT_HEIGHT
 from recoilctl.design.autopilot.parameter_files import (SUFFIX, AutopilotExport, export_design,
-                                                        import_parameters, read_parameters,
-                                                        run_folder_files)
+                                                        import_parameters, loop_rate_check,
+                                                        read_parameters, run_folder_files)
 from recoilctl.design.autopilot.ranges import range_warnings
 from recoilctl.design.autopilot.vehicle_files import hover_comparison
 from recoilctl.design.gains import GainTable
@@ -82,7 +82,9 @@ def import_verb(study: Study, autopilot: str, path: str) -> dict[str, Any]:
     ``warnings``, one line per value outside its documented display range (imported as it
     is); ``ignored``, the file's parameters nothing read, by name; ``hover``, the file's hover
     throttle against the plant's :math:`1 / (T/W)` (``None`` for a file without one or a plant
-    without rotors' thrust).
+    without rotors' thrust); ``loop_rate``, the file's rate-loop rate against the cascade's
+    (``None`` for a file without it,
+    :func:`~recoilctl.design.autopilot.parameter_files.loop_rate_check`).
 
     Raises
     ------
@@ -118,6 +120,7 @@ def import_verb(study: Study, autopilot: str, path: str) -> dict[str, Any]:
                 "parameter": hover.parameter, "file_value": hover.file_value,
                 "implied": hover.implied, "motor_output": hover.output,
                 "agrees": hover.agrees, "line": hover.line()},
+            "loop_rate": loop_rate_check(parsed.values, autopilot, rate),
             "continuous_closed_loop_poles": [[float(p.real), float(p.imag)] for p in poles],
             "stable": bool(np.all(poles.real <= 1e-9 * max(1.0, float(np.max(np.abs(poles)))))),
             "study_controller": "\n".join(snippet) + "\n"}
