@@ -5,7 +5,8 @@ states it) is solved, and the pieces of it the station-keeping burst
 The transcription is :mod:`recoilctl.ocp.limit.transcription`: commands held per controller sample,
 an RK4 step per output sample and 16 across each pulse. The peak :math:`s`, the exits and the
 excursion :math:`r` are read at the output samples as the metrics read them, the exit
-attitude interpolated linearly between them; IPOPT solves the NLP on derivatives assembled
+attitude interpolated linearly between them, and the excursion bounded in its perspective form
+(:func:`bound_distance`); IPOPT solves the NLP on derivatives assembled
 from the steps' (:mod:`recoilctl.ocp.limit.derivatives`).
 """
 
@@ -40,6 +41,26 @@ def interpolated(X: ca.MX, grid: ShootingGrid, outputs: np.ndarray, rows: int | 
     """Node states ``rows`` of ``X`` at time ``at`` [s], linearly between the bracketing
     output samples (as the metrics read the exit attitude)."""
     return sum(w * X[rows, grid.node(tj)] for tj, w in interp_weights(outputs, at))
+
+
+def bound_distance(opti: ca.Opti, moved: ca.MX, r: ca.MX) -> None:
+    r"""Constrain every column :math:`m_j` of ``moved`` [m] to the distance ``r`` [m] (a
+    variable bounded below by 0 and started above it), in the perspective form
+
+    .. math:: \|m_j\|^2 / r \le r
+
+    the same set as :math:`\|m_j\|^2 \le r^2` for :math:`r > 0`, convex, and with a
+    gradient of order one where it binds (:math:`2 m_j / r` and :math:`-2` in :math:`r`). The
+    squared form's gradient, :math:`2 m_j` and :math:`-2 r`, vanishes with the excursion: on
+    the x500 study's rifle (:math:`r^* \approx 1` mm) its constraints are of order 1e-6 m²,
+    their multipliers of order :math:`1 / (2 r)`, and IPOPT, its dual infeasibility at 1e10
+    and its Hessian regularisation at 1e9 by the 17th iteration, left MUMPS a factorisation
+    that did not return in minutes. The single shot, whose :math:`r` started at 0 where every
+    squared bound has no gradient at all, took 508 iterations on the octo study (83 in this
+    form, from 0.1 m) and on the hexa study ended in IPOPT's restoration failure after 2323
+    (85 in this form, to a 0.531 deg peak).
+    """
+    opti.subject_to(ca.sum1(moved**2) / r <= r)
 
 
 def effort(model: PlantModel, op: OperatingPoint, sh: Shooting, t_end: float) -> ca.MX:
@@ -83,11 +104,11 @@ def _build(opti: ca.Opti, model: PlantModel, op: OperatingPoint, problem: LimitP
         pos = [model.state_index(p) for p in POSITION_STATES if p in model.state_names()]
         r = opti.variable()
         opti.subject_to(r >= 0)
+        opti.set_initial(r, 0.1)  # bound_distance divides by r
         for ts, (a, b) in zip(problem.shots, windows):
             inside = [grid.node(tj) for tj in outputs if a - 1e-12 <= tj <= b + 1e-12]
-            moved = X[pos, inside] - ca.repmat(interpolated(X, grid, outputs, pos, ts), 1,
-                                         len(inside))
-            opti.subject_to(ca.sum1(moved**2) <= r**2)
+            bound_distance(opti, X[pos, inside] - ca.repmat(
+                interpolated(X, grid, outputs, pos, ts), 1, len(inside)), r)
         if problem.excursion_bound_m is not None:
             opti.subject_to(r <= problem.excursion_bound_m)
         objective += problem.position_weight * r

@@ -24,7 +24,9 @@ between output samples, as the metrics do. The terminal conditions stand in for 
 requirement that the vehicle settles after the burst: at the end of the horizon the aim is
 within :math:`\epsilon_r` and still. The optimum :math:`r^*` is the smallest station
 excursion any controller can keep through the burst under these bounds: the burst is
-feasible for a station bound :math:`\bar r` when :math:`r^* \le \bar r`.
+feasible for a station bound :math:`\bar r` when :math:`r^* \le \bar r`. The station bound
+is imposed in its perspective form (:func:`~recoilctl.ocp.limit.single_shot.bound_distance`),
+well scaled however small :math:`r^*` is: a light recoil's is a millimetre.
 """
 
 from __future__ import annotations
@@ -36,7 +38,8 @@ import casadi as ca
 import numpy as np
 
 from recoilctl.ocp.limit.aim_error import bound_error, bound_tilt, error_of, tilt_rad
-from recoilctl.ocp.limit.single_shot import effort, initial_guess, interpolated, solve_ipopt
+from recoilctl.ocp.limit.single_shot import (bound_distance, effort, initial_guess, interpolated,
+                                             solve_ipopt)
 from recoilctl.ocp.limit.single_shot_problem import POSITION_STATES, output_times
 from recoilctl.ocp.plants.model import PlantModel
 from recoilctl.ocp.recoil.pulse import Pulse
@@ -47,11 +50,12 @@ from recoilctl.ocp.plants.trim import OperatingPoint
 BURST_SETTINGS = TranscriptionSettings(mu_strategy="monotone", mu_init=1e-3,
                                        mumps_pivot_order=0)
 """IPOPT's settings for this problem: the monotone barrier from 1e-3, and MUMPS on the AMD
-ordering. With the adaptive update IPOPT holds the barrier near 1 for tens of iterations,
-where the station bound's barrier pushes :math:`r` and the effort far up (the default
-study's 0.296 s burst: 332 iterations, against 66 monotone, to the same optimum within 3e-6
-relative). AMD halves MUMPS's time on these banded KKT systems against its automatic choice
-(that burst: 2.3 s against 4.2 s in the linear solves, the same iterates)."""
+ordering. With the adaptive update IPOPT holds the barrier high for tens of iterations,
+where the thousands of station bounds' barriers push :math:`r` and the effort up (the x500
+study's 0.548 s burst: 104 iterations and 112 s, against 44 and 9 s monotone, to the same
+optimum within 6e-4 relative; the default study's 0.296 s burst, 50 against 61, within 4e-6).
+AMD halves MUMPS's time on these banded KKT systems against its automatic choice (the default
+study's 0.296 s burst: 2.3 s against 4.2 s in the linear solves, the same iterates)."""
 
 INSIDE = 1.0 - 1e-4
 """Each bound is imposed this fraction of its value, so that an optimum converged to IPOPT's
@@ -76,6 +80,8 @@ class StationBurst:
         IPOPT's return status.
     success : bool
         Whether IPOPT converged.
+    iterations : int
+        IPOPT's iterations.
     solve_time_s : float
         Wall time [s].
     t : numpy.ndarray
@@ -90,6 +96,7 @@ class StationBurst:
     max_tilt_deg: float
     status: str
     success: bool
+    iterations: int
     solve_time_s: float
     t: np.ndarray
     x: np.ndarray
@@ -159,15 +166,15 @@ def station_burst(model: PlantModel, op: OperatingPoint, *, pulse: Pulse,
     pos = [model.state_index(p) for p in POSITION_STATES if p in names]
     r = opti.variable()
     opti.subject_to(r >= 0)
+    opti.set_initial(r, 0.1)
     moved = X[pos, nodes] - ca.repmat(ca.DM(np.asarray(op.x)[pos]), 1, len(nodes))
-    opti.subject_to(ca.sum1(moved**2) <= r**2)
+    bound_distance(opti, moved, r)
     bound_error(opti, model, X[att, -1], aim0, np.radians(recovery_tol_deg) * INSIDE)
     rates = model.f(X[:, -1], U[:, -1], ca.DM.zeros(model.nd), model.p)[att]
     still = np.radians(recovery_tol_rate_deg_s) * INSIDE
     opti.subject_to(opti.bounded(-still, rates, still))
     opti.minimize(r + effort_weight * effort(model, op, sh, t_end))
     initial_guess(opti, sh, op)
-    opti.set_initial(r, 0.1)
     value, elapsed, stats = solve_ipopt(opti, sh, settings)
     x = np.asarray(value(X)).reshape(model.nx, -1).T
     return StationBurst(
@@ -177,4 +184,4 @@ def station_burst(model: PlantModel, op: OperatingPoint, *, pulse: Pulse,
         exit_error_deg=float(np.degrees(np.max(error_of(model, value(exits))))),
         max_tilt_deg=float(np.degrees(np.max(tilt_rad(model, x[nodes])))),
         status=str(stats["return_status"]), success=bool(stats["success"]),
-        solve_time_s=elapsed, t=grid.t, x=x)
+        iterations=int(stats["iter_count"]), solve_time_s=elapsed, t=grid.t, x=x)
