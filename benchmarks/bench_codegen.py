@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from recoilctl.benchmarks import codegen_dual_qp
 from recoilctl.benchmarks.codegen_qp_peers import SOLVE_REPEATS, qp_steps, solvers, stats_us
 from recoilctl.benchmarks.mpc_problems import Problem, problems
 from recoilctl.benchmarks.timing import TimedController, step_time_statistics
@@ -196,7 +197,10 @@ def run(*, quick: bool = False, steps: int | None = None) -> dict[str, Any]:
         ``static_memory``, ``agreement``, ``rank`` and ``terms``. ``targets``: each target
         per tuning with its value, ratio, whether met and, if not, why. ``solver_choice``:
         which QP solver the
-        Python MPC keeps and why. ``yardsticks``, ``timing``, ``environment``.
+        Python MPC keeps and why. ``dual_qp`` (not in a quick run): the dual active-set box
+        QP's C against the generated module's box QP and DAQP on the MPC's own QPs
+        (:func:`recoilctl.benchmarks.codegen_dual_qp.run`). ``yardsticks``, ``timing``,
+        ``environment``.
     """
     n_steps = steps if steps is not None else (QUICK_STEPS if quick else STEPS)
     if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 2:
@@ -208,6 +212,7 @@ def run(*, quick: bool = False, steps: int | None = None) -> dict[str, Any]:
                        c_repeats=c_repeats, py_repeats=py_repeats)
                  for problem in problems(quick=quick) for hold in TUNINGS]
     return {"cases": cases, "targets": _targets(cases), "solver_choice": _choice(cases),
+            "dual_qp": None if quick else codegen_dual_qp.run(),
             "yardsticks": list(YARDSTICKS), "quick": quick,
             "timing": (f"generated C: each step's median over {c_repeats} replays of the "
                        "closed loop's states, CLOCK_MONOTONIC around the step call; Python: "
@@ -352,4 +357,7 @@ def format_table(result: dict[str, Any]) -> str:
                      f"{t['target']:>9}{t['value']:>11.2f}  {mark}{ratio}")
         if t.get("why"):
             lines.append(f"      why: {t['why']}")
+    if result.get("dual_qp"):
+        lines += ["", "dual active-set box QP (issue 26):",
+                  codegen_dual_qp.format_table(result["dual_qp"])]
     return "\n".join(lines)
