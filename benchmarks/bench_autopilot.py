@@ -300,8 +300,8 @@ def fly(case: Case, rate_hz: float, *, model: PlantModel, op: OperatingPoint,
         else:
             attitude[k], gyro[k] = x[attitude_ix], samples
         ctrl = ctrls[tuple(setpoint[k])]
-        normalised, _ = ctrl.normalised(k / rate_hz, x, z)
-        u, z = ctrl.step(k / rate_hz, x, z)
+        normalised, z = ctrl.normalised(k / rate_hz, x, z)
+        u = ctrl.command(normalised)  # the cascade's step (it does not clip: saturate off)
         torque[k] = signs * normalised[1:]
         unallocated[k] = signs * ctrl.unallocated(normalised)
         if step is not None:

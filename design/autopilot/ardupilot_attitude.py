@@ -70,8 +70,9 @@ from recoilctl.design.controller import ControllerError
 
 RELEASES = ("4.7", "4.6")
 """The Copter releases modelled: 4.7 (the current stable one) and 4.6."""
-ACCEL_NAMES = {"4.7": ("ATC_ACC_{}_MAX", 1.0, (1100.0, 1100.0, 270.0)),
-               "4.6": ("ATC_ACCEL_{}_MAX", 0.01, (110000.0, 110000.0, 27000.0))}
+_ACC_DEFAULTS = tuple(AP_DEFAULTS[f"ATC_ACC_{a}_MAX"] for a in "RPY")
+ACCEL_NAMES = {"4.7": ("ATC_ACC_{}_MAX", 1.0, _ACC_DEFAULTS),
+               "4.6": ("ATC_ACCEL_{}_MAX", 0.01, tuple(100.0 * v for v in _ACC_DEFAULTS))}
 """Each release's acceleration-limit parameters: name pattern, factor to deg/s^2, defaults."""
 ATTITUDE_DEFAULTS = {"ATC_RATE_R_MAX": 0.0, "ATC_RATE_P_MAX": 0.0, "ATC_RATE_Y_MAX": 0.0,
                      "ATC_INPUT_TC": 0.15, "ATC_RATE_FF_ENAB": 1.0}
@@ -142,6 +143,24 @@ class AttitudeSettings:
                    rate_max=tuple(math.radians(get(f"ATC_RATE_{a}_MAX")) for a in _AXES),
                    input_tc=get("ATC_INPUT_TC"), rate_ff=get("ATC_RATE_FF_ENAB") != 0.0,
                    yaw_rate_p=get("ATC_RAT_YAW_P"), release=release)
+
+
+def angle_accel_limit(axis: int, accel_max: float) -> float:
+    """The square-root angle controller's second-order limit of ``axis`` (0 roll, 1 pitch,
+    2 yaw): half its acceleration limit ``accel_max`` within :data:`ANGLE_ACCEL_CLIP`
+    [rad/s^2] (step 4 of the module docstring)."""
+    low, high = ANGLE_ACCEL_CLIP[axis]
+    return min(max(accel_max / 2.0, low), high)
+
+
+def yaw_error_max(angle_p: float, rate_p: float, accel_max: float) -> float:
+    """The heading error's limit [rad] (step 3 of the module docstring) for the yaw angle P
+    [1/s], yaw rate P and yaw acceleration limit [rad/s^2]; infinite (no limit) when either
+    gain is zero."""
+    if abs(rate_p) < FLT_EPSILON or abs(angle_p) < FLT_EPSILON:
+        return math.inf
+    return min(inv_sqrt_controller(1.0 / rate_p, angle_p, angle_accel_limit(2, accel_max)),
+               YAW_MAX_ERROR_ANGLE)
 
 
 def thrust_vector_rotation(target: np.ndarray, body: np.ndarray) -> tuple[np.ndarray,
@@ -253,11 +272,7 @@ class AttitudeController:
     def _limit_heading(self, error: np.ndarray, correction: np.ndarray,
                        body: np.ndarray) -> np.ndarray:
         s = self.settings
-        if abs(s.yaw_rate_p) < FLT_EPSILON or abs(s.angle_p[2]) < FLT_EPSILON:
-            return error
-        accel = min(max(s.accel_max[2] / 2.0, ANGLE_ACCEL_CLIP[2][0]), ANGLE_ACCEL_CLIP[2][1])
-        error_max = min(inv_sqrt_controller(1.0 / s.yaw_rate_p, s.angle_p[2], accel),
-                        YAW_MAX_ERROR_ANGLE)
+        error_max = yaw_error_max(s.angle_p[2], s.yaw_rate_p, s.accel_max[2])
         if abs(error[2]) > error_max:
             error = error.copy()
             error[2] = min(max(wrap_pi(error[2]), -error_max), error_max)
@@ -273,9 +288,8 @@ class AttitudeController:
         for i in range(3):
             gain = s.angle_p[i] * angle_p_scale[i]
             if abs(s.accel_max[i]) >= FLT_EPSILON:
-                low, high = ANGLE_ACCEL_CLIP[i]
-                rate[i] = sqrt_controller(error[i], gain,
-                                          min(max(s.accel_max[i] / 2.0, low), high), self.dt)
+                rate[i] = sqrt_controller(error[i], gain, angle_accel_limit(i, s.accel_max[i]),
+                                          self.dt)
             else:
                 rate[i] = gain * error[i]
         rate = ang_vel_limit(rate, *s.rate_max)

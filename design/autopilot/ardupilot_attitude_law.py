@@ -41,9 +41,8 @@ import math
 
 import casadi as ca
 
-from recoilctl.design.autopilot.ardupilot_attitude import (ANGLE_ACCEL_CLIP, YAW_MAX_ERROR_ANGLE)
+from recoilctl.design.autopilot.ardupilot_attitude import angle_accel_limit, yaw_error_max
 from recoilctl.design.autopilot.ardupilot_filters import FLT_EPSILON
-from recoilctl.design.autopilot.ardupilot_shaping import inv_sqrt_controller
 from recoilctl.design.autopilot.cascade_settings import ap_names
 from recoilctl.design.autopilot.px4_attitude_law import body_z, conjugate, euler_quaternion, qmul
 from recoilctl.ocp.plants.model import PlantModel
@@ -95,8 +94,8 @@ def accel_limits(values: dict[str, float], axes: tuple[str, ...]) -> list[float]
     out = []
     for axis in axes:
         acc = math.radians(values[ap_names(axis)["acc_max"]])
-        low, high = ANGLE_ACCEL_CLIP[("roll", "pitch", "yaw").index(axis)]
-        out.append(0.0 if acc < FLT_EPSILON else min(max(acc / 2.0, low), high))
+        out.append(0.0 if acc < FLT_EPSILON else
+                   angle_accel_limit(("roll", "pitch", "yaw").index(axis), acc))
     return out
 
 
@@ -129,14 +128,8 @@ def ardupilot_rate_setpoint(model: PlantModel, x: ca.SX, setpoint: dict[str, flo
         error = [setpoint["theta"] - x[idx("theta")]]
         rates = ca.vertcat(x[idx("theta_dot")])
     else:
-        yaw_p, yaw_rate_p = gains[2], values[ap_names("yaw")["p"]]
-        yaw_max = YAW_MAX_ERROR_ANGLE
-        if abs(yaw_p) >= FLT_EPSILON and abs(yaw_rate_p) >= FLT_EPSILON:
-            accel = min(max(math.radians(values[ap_names("yaw")["acc_max"]]) / 2.0,
-                            ANGLE_ACCEL_CLIP[2][0]), ANGLE_ACCEL_CLIP[2][1])
-            yaw_max = min(inv_sqrt_controller(1.0 / yaw_rate_p, yaw_p, accel), yaw_max)
-        else:
-            yaw_max = math.inf
+        yaw_max = yaw_error_max(gains[2], values[ap_names("yaw")["p"]],
+                                math.radians(values[ap_names("yaw")["acc_max"]]))
         q = euler_quaternion(*(x[idx(a)] for a in ("phi", "theta", "psi")))
         q_sp = euler_quaternion(*(ca.SX(setpoint[a]) for a in ("phi", "theta", "psi")))
         e = thrust_vector_error(q, q_sp, yaw_max)

@@ -236,6 +236,8 @@ class Cascade(Controller):
                 min(max(linear, -lim), lim)
             n[1 + axis] += new - linear
             z_next[i] = new
+        if not np.isfinite(d["pd_limit"]).any():
+            return
         pd = d["PD"] @ zf + d["PDv"] @ v
         over = np.abs(pd) - d["pd_limit"]
         for axis in np.flatnonzero(over > 0.0):

@@ -38,10 +38,12 @@ from recoilctl.sweep.space import parse_range, parse_values
 from recoilctl.job.verbs import codegen_report, design_report
 
 
-def _noted(study: Study) -> Study:
-    """``study``, its plant's notes (what its parameter file said) on standard error."""
+def _noted(study: Study, said: tuple[str, ...] = ()) -> Study:
+    """``study``, its plant's notes (what its parameter file said) on standard error, but
+    those in ``said`` (what the command's own report says)."""
     for note in study.plant.notes:
-        print(f"recoilctl: {note}", file=sys.stderr)
+        if note not in said:
+            print(f"recoilctl: {note}", file=sys.stderr)
     return study
 
 
@@ -174,10 +176,7 @@ def cmd_import(args: argparse.Namespace) -> int:
     except ExportError as err:
         raise StudyError(str(err)) from None
     if args.airframe:
-        hover = report["hover"]["line"] if report["hover"] else None
-        for note in study.plant.notes:
-            if note != hover:
-                print(f"recoilctl: {note}", file=sys.stderr)
+        _noted(study, said=(report["hover"]["line"],) if report["hover"] else ())
     return _emit(args, report, lambda: text.imported(report, args.autopilot))
 
 
